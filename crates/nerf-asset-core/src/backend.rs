@@ -1,0 +1,62 @@
+//! The [`Backend`] trait: what every backend (CPU, wgpu) provides.
+//!
+//! Design: associated types with static dispatch, so library users pay nothing for the
+//! abstraction and a model prepared by one backend cannot be handed to another; runtime
+//! choice is an enum in the facade crate. The batched stage probes exist so that one
+//! conformance suite and the CPU-vs-GPU differential suite can check every stage, not just
+//! final pixels. Shapes that vary with the asset (levels, features, layer sizes) come from
+//! the [`Model`]: outputs are flat arrays with the model's strides.
+
+use glam::Vec3;
+
+use crate::camera::Camera;
+use crate::error::BackendError;
+use crate::model::Model;
+use crate::render::{Image, RenderOptions};
+
+/// Portable: proper use gives equivalent results on every backend, within SEMANTICS.md section 14.
+pub trait Backend: Send + Sync {
+    /// The model uploaded/prepared for this backend.
+    type Model: Send + Sync;
+
+    /// Human-readable backend name (wgpu: adapter, backend API and driver).
+    fn name(&self) -> String;
+
+    /// Prepares a core [`Model`] (an asset read under its conventions) for this backend.
+    fn prepare(&self, model: &Model) -> Result<Self::Model, BackendError>;
+
+    /// Renders one frame (SEMANTICS.md sections 9-11).
+    fn render(
+        &self,
+        m: &Self::Model,
+        camera: &Camera,
+        options: &RenderOptions,
+    ) -> Result<Image, BackendError>;
+
+    /// The 8 corner table indices of `level` at each point (SEMANTICS.md section 4, corner order bit0 = x).
+    fn hash_indices(
+        &self,
+        m: &Self::Model,
+        pts: &[Vec3],
+        level: usize,
+    ) -> Result<Vec<[u32; 8]>, BackendError>;
+
+    /// Encoded features, stride `levels * features` (level-major).
+    fn encode(&self, m: &Self::Model, pts: &[Vec3]) -> Result<Vec<f32>, BackendError>;
+
+    /// Raw spatial MLP output `s`, stride `Model::spatial_outputs()`.
+    fn spatial(&self, m: &Self::Model, pts: &[Vec3]) -> Result<Vec<f32>, BackendError>;
+
+    /// Raw vdep MLP output `v`, stride `Model::vdep_outputs()`, from raw spatial features
+    /// (`s[4..]`, stride `Model::n_spatial_features`; `feature_activation` is applied inside)
+    /// and directions (normalized inside).
+    fn view(&self, m: &Self::Model, feats: &[f32], dirs: &[Vec3])
+        -> Result<Vec<f32>, BackendError>;
+
+    /// Raw spatial output 0 at every node of a density grid of `shape`, in storage order
+    /// (`grid_order`) at node positions (`grid_align`): the input of a density bake.
+    fn density_nodes(&self, m: &Self::Model, shape: [usize; 3]) -> Result<Vec<f32>, BackendError>;
+
+    /// SEMANTICS.md section 8 occupancy of each point (largest q of its 8 nodes >= q_tau).
+    fn occupancy(&self, m: &Self::Model, pts: &[Vec3]) -> Result<Vec<bool>, BackendError>;
+}

@@ -1,0 +1,163 @@
+//! Scalar reference functions that every backend mirrors (the WGSL kernels transcribe these).
+//!
+//! Each is the literal SEMANTICS.md formula; the CPU backend calls them directly.
+
+use glam::{UVec3, Vec3};
+
+use crate::conventions::{DirEncoding, GridMode, GridOrder};
+
+/// Hash primes of SEMANTICS.md section 4 (x, y, z).
+pub const HASH_PRIMES: [u32; 3] = [1, 2_654_435_761, 805_459_861];
+
+/// `((v.x * 1) ^ (v.y * 2654435761) ^ (v.z * 805459861)) mod T`, wrapping u32 multiplication.
+#[inline]
+pub fn hash_vertex(v: UVec3, table_size: u32) -> u32 {
+    let h = v.x.wrapping_mul(HASH_PRIMES[0])
+        ^ v.y.wrapping_mul(HASH_PRIMES[1])
+        ^ v.z.wrapping_mul(HASH_PRIMES[2]);
+    if table_size.is_power_of_two() {
+        h & (table_size - 1)
+    } else {
+        h % table_size
+    }
+}
+
+/// Whether a level is dense (indexed without hashing): only under `tcnn`, when `R^3 <= T`.
+#[inline]
+pub fn level_is_dense(mode: GridMode, res: u32, table_size: u32) -> bool {
+    mode == GridMode::Tcnn && (res as u64).pow(3) <= table_size as u64
+}
+
+/// Table index of vertex `v` at a level of resolution `res`.
+#[inline]
+pub fn vertex_index(mode: GridMode, v: UVec3, res: u32, table_size: u32) -> u32 {
+    if level_is_dense(mode, res, table_size) {
+        // R^3 <= T <= u32::MAX, but the vertex reaches R, so compute in u64.
+        let r = res as u64;
+        ((v.x as u64 + v.y as u64 * r + v.z as u64 * r * r) % table_size as u64) as u32
+    } else {
+        hash_vertex(v, table_size)
+    }
+}
+
+/// Scaled position at a level: returns the base vertex `c` and the fractional weights `w`.
+#[inline]
+pub fn level_coords(mode: GridMode, u: Vec3, res: u32) -> (UVec3, Vec3) {
+    let r = res as f32;
+    let x = match mode {
+        GridMode::UniformHash => u * r,
+        GridMode::Tcnn => u * (r - 1.0) + Vec3::splat(0.5),
+    };
+    let c = x.floor();
+    (c.as_uvec3(), x - c)
+}
+
+/// Trilinear corner weight of corner `b` (bit 0 = x, bit 1 = y, bit 2 = z).
+#[inline]
+pub fn corner_weight(w: Vec3, b: usize) -> f32 {
+    let pick = |bit: usize, wd: f32| if b >> bit & 1 == 1 { wd } else { 1.0 - wd };
+    pick(0, w.x) * pick(1, w.y) * pick(2, w.z)
+}
+
+/// Corner vertex `c + bits(b)`.
+#[inline]
+pub fn corner_vertex(c: UVec3, b: usize) -> UVec3 {
+    c + UVec3::new((b & 1) as u32, (b >> 1 & 1) as u32, (b >> 2 & 1) as u32)
+}
+
+/// Logistic sigmoid.
+#[inline]
+pub fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// SEMANTICS.md section 5: `sigma = exp(min(s0, 15))`.
+#[inline]
+pub fn density_from_raw(s0: f32) -> f32 {
+    s0.min(15.0).exp()
+}
+
+/// SEMANTICS.md section 6 direction encoding of a unit direction, `6 * freqs` values into `out`.
+pub fn encode_direction(d: Vec3, freqs: usize, encoding: DirEncoding, pi: bool, out: &mut [f32]) {
+    let scale0 = if pi { std::f32::consts::PI } else { 1.0 };
+    for k in 0..freqs {
+        let s = scale0 * (1u64 << k.min(63)) as f32;
+        let a = [d.x * s, d.y * s, d.z * s];
+        let o = &mut out[6 * k..6 * k + 6];
+        match encoding {
+            DirEncoding::Sin3cos3 => {
+                for j in 0..3 {
+                    o[j] = a[j].sin();
+                    o[3 + j] = a[j].cos();
+                }
+            }
+            DirEncoding::Interleaved => {
+                for j in 0..3 {
+                    o[2 * j] = a[j].sin();
+                    o[2 * j + 1] = a[j].cos();
+                }
+            }
+        }
+    }
+}
+
+/// Flat storage index of grid node (i, j, k) under `grid_order`.
+#[inline]
+pub fn grid_index(order: GridOrder, shape: [usize; 3], i: usize, j: usize, k: usize) -> usize {
+    match order {
+        GridOrder::C => (i * shape[1] + j) * shape[2] + k,
+        GridOrder::F => (k * shape[1] + j) * shape[0] + i,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hash_of_hand_computed_vertices() {
+        // (1, 1, 1): 1 ^ 2654435761 ^ 805459861 = 0x9E3779B1 ^ 0x30025795 ^ 1 = 0xAE352E25
+        assert_eq!(1u32 ^ 2_654_435_761 ^ 805_459_861, 0xAE35_2E25);
+        assert_eq!(
+            hash_vertex(UVec3::new(1, 1, 1), 524_288),
+            0xAE35_2E25 & (524_288 - 1)
+        );
+        assert_eq!(hash_vertex(UVec3::new(3, 0, 0), 524_288), 3);
+        // Non power-of-two table uses %.
+        assert_eq!(hash_vertex(UVec3::new(1, 1, 1), 1000), 0xAE35_2E25 % 1000);
+        // y * prime wraps: 2 * 2654435761 = 5308871522 = 0x1_3C6E_F362 -> 0x3C6E_F362.
+        assert_eq!(hash_vertex(UVec3::new(0, 2, 0), 1 << 31), 0x3C6E_F362);
+    }
+
+    #[test]
+    fn dense_levels_only_under_tcnn() {
+        assert!(level_is_dense(GridMode::Tcnn, 80, 524_288));
+        assert!(!level_is_dense(GridMode::Tcnn, 81, 524_288));
+        assert!(!level_is_dense(GridMode::UniformHash, 8, 524_288));
+        assert_eq!(
+            vertex_index(GridMode::Tcnn, UVec3::new(2, 3, 4), 10, 4096),
+            2 + 30 + 400
+        );
+    }
+
+    #[test]
+    fn direction_encodings() {
+        let d = Vec3::new(0.0, 1.0, 0.0);
+        let mut a = [0.0; 12];
+        encode_direction(d, 2, DirEncoding::Sin3cos3, false, &mut a);
+        assert_eq!(&a[..6], &[0.0, 1f32.sin(), 0.0, 1.0, 1f32.cos(), 1.0]);
+        assert_eq!(&a[6..], &[0.0, 2f32.sin(), 0.0, 1.0, 2f32.cos(), 1.0]);
+        let mut b = [0.0; 6];
+        encode_direction(d, 1, DirEncoding::Interleaved, false, &mut b);
+        assert_eq!(b, [0.0, 1.0, 1f32.sin(), 1f32.cos(), 0.0, 1.0]);
+        encode_direction(d, 1, DirEncoding::Interleaved, true, &mut b);
+        assert!((b[2] - std::f32::consts::PI.sin()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn grid_orders() {
+        let s = [2, 3, 4];
+        assert_eq!(grid_index(GridOrder::C, s, 1, 2, 3), 23);
+        assert_eq!(grid_index(GridOrder::F, s, 1, 2, 3), (3 * 3 + 2) * 2 + 1);
+    }
+}

@@ -1,0 +1,1 @@
+//! `nerf-asset-tools`: synthetic assets, bake, calibrate and compare reports shared by the CLI and xtask.

@@ -1,0 +1,1 @@
+//! The one test binary: conformance per backend and the differential suite.
