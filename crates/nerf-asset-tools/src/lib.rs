@@ -1,1 +1,17 @@
 //! `nerf-asset-tools`: synthetic assets, bake, calibrate and compare reports shared by the CLI and xtask.
+//!
+//! What it is for: building synthetic assets in memory ([`synth`]), rebaking density and
+//! distance grids from the MLP ([`bake`], with the exact distance transform in [`edt`]),
+//! the SEMANTICS.md section 8 consistency check ([`check_density`]), convention recovery
+//! ([`calibrate`], section 13) and query input/output files ([`query_io`]). Everything is
+//! generic over `nerf_asset_core::Backend`. What it is not: no argument parsing or progress
+//! bars (the CLI drives those through callbacks), no file format code (the format crate).
+
+pub mod bake;
+pub mod calibrate;
+pub mod check_density;
+pub mod edt;
+pub mod error;
+pub mod synth;
+
+pub use error::ToolsError;
