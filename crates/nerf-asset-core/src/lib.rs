@@ -8,17 +8,22 @@
 
 pub mod backend;
 pub mod camera;
+pub mod colour;
 pub mod conventions;
 pub mod error;
+pub mod grid;
 pub mod model;
+pub mod ray;
 pub mod reference;
 pub mod render;
 
 pub use backend::Backend;
 pub use camera::{resolve_orbit, Camera, CameraRequest, OrbitParams};
+pub use colour::{white_balance_gain, Tone};
 pub use conventions::*;
 pub use error::{BackendError, CoreError};
 pub use glam::{UVec3, Vec3};
+pub use grid::{GridCell, GridGeometry};
 pub use model::{DenseLayer, Model};
 pub use nerf_asset_format::Asset;
 pub use render::{Frame, Image, RenderOptions, RenderStats};

@@ -4,7 +4,7 @@
 
 use glam::{UVec3, Vec3};
 
-use crate::conventions::{DirEncoding, GridMode, GridOrder};
+use crate::conventions::{ColorMode, DirEncoding, FeatureActivation, GridMode, GridOrder, Warp};
 
 /// Hash primes of SEMANTICS.md section 4 (x, y, z).
 pub const HASH_PRIMES: [u32; 3] = [1, 2_654_435_761, 805_459_861];
@@ -20,6 +20,51 @@ pub fn hash_vertex(v: UVec3, table_size: u32) -> u32 {
     } else {
         h % table_size
     }
+}
+
+/// SEMANTICS.md section 4 position warp into the unit cube, then clamped to [0, 1]:
+/// bound: `(p / warp_bound + 1) / 2`; bbox: `(p - bbox_min) / (bbox_max - bbox_min)`.
+#[inline]
+pub fn warp(mode: Warp, p: Vec3, warp_bound: f32, bbox_min: Vec3, bbox_max: Vec3) -> Vec3 {
+    let u = match mode {
+        Warp::Bound => (p / warp_bound + Vec3::ONE) / 2.0,
+        Warp::Bbox => (p - bbox_min) / (bbox_max - bbox_min),
+    };
+    u.max(Vec3::ZERO).min(Vec3::ONE)
+}
+
+/// SEMANTICS.md section 5 `feature_activation` applied to one raw feature.
+#[inline]
+pub fn activate_feature(mode: FeatureActivation, f: f32) -> f32 {
+    match mode {
+        FeatureActivation::None => f,
+        FeatureActivation::Sigmoid => sigmoid(f),
+    }
+}
+
+/// SEMANTICS.md section 7 per-sample colour from the raw diffuse logits `s[1..4]` and the raw
+/// vdep logits `v[0..3]`. Without `split_diffuse_vdep` it is `sigmoid(v)` whatever the mode.
+/// `Deferred` composites per pixel instead (see [`deferred_pixel`]); for a single sample on
+/// its own it returns the additive value, which is what one full-weight sample would give.
+#[inline]
+pub fn sample_color(mode: ColorMode, split: bool, s_rgb: [f32; 3], v_rgb: [f32; 3]) -> [f32; 3] {
+    let spec = v_rgb.map(sigmoid);
+    if !split {
+        return spec;
+    }
+    match mode {
+        ColorMode::Additive | ColorMode::Deferred => {
+            [0, 1, 2].map(|c| (sigmoid(s_rgb[c]) + spec[c]).min(1.0))
+        }
+        ColorMode::LogitSum => [0, 1, 2].map(|c| sigmoid(s_rgb[c] + v_rgb[c])),
+    }
+}
+
+/// SEMANTICS.md section 7 `deferred` pixel colour (premultiplied): `min(Cd + A * spec, A)`
+/// with `spec = sigmoid(v[0..3])` of the vdep run once on `[Fs / A, enc(d)]`.
+#[inline]
+pub fn deferred_pixel(a: f32, cd: [f32; 3], v_rgb: [f32; 3]) -> [f32; 3] {
+    [0, 1, 2].map(|c| (cd[c] + a * sigmoid(v_rgb[c])).min(a))
 }
 
 /// Whether a level is dense (indexed without hashing): only under `tcnn`, when `R^3 <= T`.
@@ -152,6 +197,44 @@ mod tests {
         assert_eq!(b, [0.0, 1.0, 1f32.sin(), 1f32.cos(), 0.0, 1.0]);
         encode_direction(d, 1, DirEncoding::Interleaved, true, &mut b);
         assert!((b[2] - std::f32::consts::PI.sin()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn warps() {
+        let (lo, hi) = (Vec3::new(-2.0, 0.0, 0.0), Vec3::new(2.0, 1.0, 4.0));
+        let p = Vec3::new(0.5, 0.25, -3.0);
+        assert_eq!(
+            warp(Warp::Bound, p, 1.0, lo, hi),
+            Vec3::new(0.75, 0.625, 0.0)
+        );
+        assert_eq!(
+            warp(Warp::Bound, p, 2.0, lo, hi),
+            Vec3::new(0.625, 0.5625, 0.0)
+        );
+        assert_eq!(
+            warp(Warp::Bbox, p, 1.0, lo, hi),
+            Vec3::new(0.625, 0.25, 0.0)
+        );
+        assert_eq!(activate_feature(FeatureActivation::Sigmoid, 0.0), 0.5);
+        assert_eq!(activate_feature(FeatureActivation::None, -3.0), -3.0);
+    }
+
+    #[test]
+    fn sample_colours_per_mode() {
+        let (s, v) = ([0.0, 10.0, -10.0], [0.0, 0.0, 50.0]);
+        let add = sample_color(ColorMode::Additive, true, s, v);
+        assert_eq!(add, [1.0, 1.0, (sigmoid(-10.0) + 1.0).min(1.0)]);
+        assert_eq!(sample_color(ColorMode::Deferred, true, s, v), add);
+        let logit = sample_color(ColorMode::LogitSum, true, s, v);
+        assert_eq!(logit, [0.5, sigmoid(10.0), sigmoid(40.0)]);
+        assert_eq!(
+            sample_color(ColorMode::LogitSum, false, s, v),
+            v.map(sigmoid)
+        );
+        assert_eq!(
+            deferred_pixel(0.5, [0.1, 0.4, 0.0], [0.0; 3]),
+            [0.35, 0.5, 0.25]
+        );
     }
 
     #[test]

@@ -1,0 +1,249 @@
+//! Structure-of-arrays evaluation of up to [`LANES`] samples at once: hash-grid encoding
+//! (SEMANTICS.md section 4), spatial MLP (5) and view-dependent MLP (6).
+//!
+//! Each buffer holds one row of [`LANES`] values per feature (`buf[row * LANES + lane]`),
+//! so the layer loops run across lanes and autovectorize while every lane still
+//! accumulates its dot products in input order starting from the bias, exactly as the
+//! scalar definition. The generic functions are instantiated twice by [`crate::simd`]
+//! (with and without FMA); call them through there.
+
+use glam::{UVec3, Vec3};
+use nerf_asset_core::conventions::GridMode;
+use nerf_asset_core::reference::{level_coords, HASH_PRIMES};
+use nerf_asset_core::DenseLayer;
+
+use crate::prepared::{CpuModel, Level};
+
+/// Samples per batch.
+pub(crate) const LANES: usize = 64;
+/// Lanes per inner block of the layer kernel (a multiple of the widest vector).
+const BLOCK: usize = 16;
+
+/// Per-thread scratch for one batch; sized once from the model, reused for every batch.
+pub(crate) struct Batch {
+    /// Lanes in use (`<= LANES`); lanes beyond hold stale finite values and are ignored.
+    pub n: usize,
+    /// Warped positions in [0, 1]^3.
+    pub u: Vec<Vec3>,
+    /// Encoded features, `levels * features` rows.
+    pub enc: Vec<f32>,
+    h0: Vec<f32>,
+    h1: Vec<f32>,
+    /// Raw spatial output, `spatial_outputs` rows.
+    pub s: Vec<f32>,
+    /// vdep input, `vdep[0].n_in` rows: activated features, then the direction encoding.
+    pub z: Vec<f32>,
+    /// Raw vdep output, `vdep_outputs` rows.
+    pub v: Vec<f32>,
+    /// One direction encoding (`6 * viewdir_pos_freq` values).
+    pub dir_scratch: Vec<f32>,
+}
+
+impl Batch {
+    pub(crate) fn new(m: &CpuModel) -> Batch {
+        let c = &m.core;
+        Batch {
+            n: 0,
+            u: vec![Vec3::ZERO; LANES],
+            enc: vec![0.0; c.encoded_len() * LANES],
+            h0: vec![0.0; m.max_width * LANES],
+            h1: vec![0.0; m.max_width * LANES],
+            s: vec![0.0; c.spatial_outputs() * LANES],
+            z: vec![0.0; c.vdep[0].n_in * LANES],
+            v: vec![0.0; c.vdep_outputs() * LANES],
+            dir_scratch: vec![0.0; 6 * c.viewdir_pos_freq],
+        }
+    }
+
+    /// Value of row `row`, lane `lane` of a SoA buffer.
+    #[inline]
+    pub(crate) fn at(buf: &[f32], row: usize, lane: usize) -> f32 {
+        buf[row * LANES + lane]
+    }
+}
+
+/// `a * b + c`, fused when compiled for FMA.
+#[inline(always)]
+fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// Table indices of the 8 corners of the cell with base vertex `c` (corner bit 0 = x, 1 = y,
+/// 2 = z). Equal to `reference::vertex_index(corner_vertex(c, b))` (tested), with the hash
+/// products of each axis computed once.
+#[inline(always)]
+pub(crate) fn corner_indices(mode: GridMode, lv: Level, c: UVec3, table_size: u32) -> [u32; 8] {
+    let mut idx = [0u32; 8];
+    if lv.dense {
+        debug_assert_eq!(mode, GridMode::Tcnn);
+        let r = lv.res as u64;
+        for (b, slot) in idx.iter_mut().enumerate() {
+            let x = (c.x + (b & 1) as u32) as u64;
+            let y = (c.y + (b >> 1 & 1) as u32) as u64;
+            let z = (c.z + (b >> 2 & 1) as u32) as u64;
+            *slot = ((x + y * r + z * r * r) % table_size as u64) as u32;
+        }
+        return idx;
+    }
+    let hx = [
+        c.x.wrapping_mul(HASH_PRIMES[0]),
+        (c.x + 1).wrapping_mul(HASH_PRIMES[0]),
+    ];
+    let hy = [
+        c.y.wrapping_mul(HASH_PRIMES[1]),
+        (c.y + 1).wrapping_mul(HASH_PRIMES[1]),
+    ];
+    let hz = [
+        c.z.wrapping_mul(HASH_PRIMES[2]),
+        (c.z + 1).wrapping_mul(HASH_PRIMES[2]),
+    ];
+    if table_size.is_power_of_two() {
+        let mask = table_size - 1;
+        for (b, slot) in idx.iter_mut().enumerate() {
+            *slot = (hx[b & 1] ^ hy[b >> 1 & 1] ^ hz[b >> 2 & 1]) & mask;
+        }
+    } else {
+        for (b, slot) in idx.iter_mut().enumerate() {
+            *slot = (hx[b & 1] ^ hy[b >> 1 & 1] ^ hz[b >> 2 & 1]) % table_size;
+        }
+    }
+    idx
+}
+
+/// Trilinear corner weights in corner order, each `(pick_x * pick_y) * pick_z` as in
+/// `reference::corner_weight`.
+#[inline(always)]
+pub(crate) fn corner_weights(w: Vec3) -> [f32; 8] {
+    let px = [1.0 - w.x, w.x];
+    let py = [1.0 - w.y, w.y];
+    let pz = [1.0 - w.z, w.z];
+    let mut out = [0.0f32; 8];
+    for (b, slot) in out.iter_mut().enumerate() {
+        *slot = px[b & 1] * py[b >> 1 & 1] * pz[b >> 2 & 1];
+    }
+    out
+}
+
+/// Encodes lanes `0..batch.n` of `batch.u` into `batch.enc`.
+#[inline(always)]
+pub(crate) fn encode_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
+    let core = &m.core;
+    let (t, f) = (core.table_size, core.features);
+    let mode = core.conventions.grid_mode;
+    let n = batch.n;
+    for (l, &lv) in m.levels.iter().enumerate() {
+        let table = &m.table[l * t * f..(l + 1) * t * f];
+        for s in 0..n {
+            let (c, w) = level_coords(mode, batch.u[s], lv.res);
+            let idx = corner_indices(mode, lv, c, t as u32);
+            let wts = corner_weights(w);
+            if f == 4 {
+                let mut acc = [0.0f32; 4];
+                for b in 0..8 {
+                    let e: &[f32; 4] = table[idx[b] as usize * 4..idx[b] as usize * 4 + 4]
+                        .try_into()
+                        .expect("4 features");
+                    for k in 0..4 {
+                        acc[k] = madd::<FMA>(wts[b], e[k], acc[k]);
+                    }
+                }
+                for (k, a) in acc.iter().enumerate() {
+                    batch.enc[(l * 4 + k) * LANES + s] = *a;
+                }
+            } else {
+                for k in 0..f {
+                    let mut acc = 0.0f32;
+                    for b in 0..8 {
+                        acc = madd::<FMA>(wts[b], table[idx[b] as usize * f + k], acc);
+                    }
+                    batch.enc[(l * f + k) * LANES + s] = acc;
+                }
+            }
+        }
+    }
+}
+
+/// One dense layer over the first `nblk` blocks of lanes: `out = act(b + sum_i in[i] W[i])`.
+#[inline(always)]
+fn layer_generic<const FMA: bool>(
+    l: &DenseLayer,
+    input: &[f32],
+    out: &mut [f32],
+    nblk: usize,
+    relu: bool,
+) {
+    let (n_in, n_out) = (l.n_in, l.n_out);
+    for blk in 0..nblk {
+        let s0 = blk * BLOCK;
+        // n_out is a multiple of 4 (checked by Model::new).
+        for o0 in (0..n_out).step_by(4) {
+            let mut acc = [[0.0f32; BLOCK]; 4];
+            for (j, a) in acc.iter_mut().enumerate() {
+                *a = [l.b[o0 + j]; BLOCK];
+            }
+            for i in 0..n_in {
+                let x: &[f32; BLOCK] = input[i * LANES + s0..i * LANES + s0 + BLOCK]
+                    .try_into()
+                    .expect("block");
+                let w: &[f32; 4] = l.w[i * n_out + o0..i * n_out + o0 + 4]
+                    .try_into()
+                    .expect("4 outputs");
+                for j in 0..4 {
+                    for s in 0..BLOCK {
+                        acc[j][s] = madd::<FMA>(w[j], x[s], acc[j][s]);
+                    }
+                }
+            }
+            for (j, a) in acc.iter().enumerate() {
+                let row = &mut out[(o0 + j) * LANES + s0..(o0 + j) * LANES + s0 + BLOCK];
+                for s in 0..BLOCK {
+                    row[s] = if relu { a[s].max(0.0) } else { a[s] };
+                }
+            }
+        }
+    }
+}
+
+/// Runs `layers` (ReLU hidden, identity last) from `input` into `out`, using `h0`/`h1` between.
+#[inline(always)]
+fn mlp_generic<const FMA: bool>(
+    layers: &[DenseLayer],
+    input: &[f32],
+    h0: &mut Vec<f32>,
+    h1: &mut Vec<f32>,
+    out: &mut [f32],
+    n: usize,
+) {
+    let nblk = n.div_ceil(BLOCK);
+    for (k, layer) in layers.iter().enumerate() {
+        let last = k + 1 == layers.len();
+        let src: &[f32] = if k == 0 { input } else { h0 };
+        let dst: &mut [f32] = if last { out } else { h1 };
+        layer_generic::<FMA>(layer, src, dst, nblk, !last);
+        if !last {
+            std::mem::swap(h0, h1);
+        }
+    }
+}
+
+/// Spatial MLP: `batch.enc` -> `batch.s`.
+#[inline(always)]
+pub(crate) fn spatial_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
+    let Batch {
+        n, enc, h0, h1, s, ..
+    } = batch;
+    mlp_generic::<FMA>(&m.core.spatial, enc, h0, h1, s, *n);
+}
+
+/// vdep MLP: `batch.z` -> `batch.v`.
+#[inline(always)]
+pub(crate) fn vdep_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
+    let Batch {
+        n, z, h0, h1, v, ..
+    } = batch;
+    mlp_generic::<FMA>(&m.core.vdep, z, h0, h1, v, *n);
+}

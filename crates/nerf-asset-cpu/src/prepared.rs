@@ -1,0 +1,88 @@
+//! The model prepared for the CPU: the core [`Model`] plus the f32 copy of the hash table and
+//! per-level constants the hot loops need.
+
+use nerf_asset_core::grid::GridGeometry;
+use nerf_asset_core::reference::level_is_dense;
+use nerf_asset_core::Model;
+
+/// Per-level constants of the hash-grid encoding.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Level {
+    pub res: u32,
+    pub dense: bool,
+}
+
+/// An asset prepared for [`crate::Cpu`]: built by `Backend::prepare`.
+#[derive(Debug, Clone)]
+pub struct CpuModel {
+    pub(crate) core: Model,
+    /// `table[(l * T + t) * F + f]` decoded to f32 once (exact), so lookups skip the conversion.
+    pub(crate) table: Vec<f32>,
+    pub(crate) levels: Vec<Level>,
+    /// Widest layer input or output of either MLP.
+    pub(crate) max_width: usize,
+    pub(crate) density: GridGeometry,
+    pub(crate) distance: GridGeometry,
+}
+
+impl CpuModel {
+    pub(crate) fn new(model: &Model) -> CpuModel {
+        let core = model.clone();
+        let table = core.table.iter().map(|h| h.to_f32()).collect();
+        let levels = core
+            .res
+            .iter()
+            .map(|&res| Level {
+                res,
+                dense: level_is_dense(core.conventions.grid_mode, res, core.table_size as u32),
+            })
+            .collect();
+        let max_width = core
+            .spatial
+            .iter()
+            .chain(core.vdep.iter())
+            .flat_map(|l| [l.n_in, l.n_out])
+            .max()
+            .unwrap_or(0);
+        let geom = |shape: [usize; 3]| GridGeometry {
+            shape,
+            order: core.conventions.grid_order,
+            align: core.conventions.grid_align,
+            bbox_min: core.bbox_min,
+            bbox_max: core.bbox_max,
+        };
+        let density = geom(core.density.shape);
+        let distance = geom(core.distance.shape);
+        CpuModel {
+            core,
+            table,
+            levels,
+            max_width,
+            density,
+            distance,
+        }
+    }
+
+    /// The backend-independent model this was prepared from.
+    pub fn core(&self) -> &Model {
+        &self.core
+    }
+
+    /// Geometry of the density grid (shape, conventions, bbox).
+    pub fn density_geometry(&self) -> &GridGeometry {
+        &self.density
+    }
+
+    /// Geometry of the distance grid.
+    pub fn distance_geometry(&self) -> &GridGeometry {
+        &self.distance
+    }
+
+    /// Geometry of a grid of `shape` over this model's bbox under its conventions (e.g. a bake target).
+    pub fn grid_geometry(&self, shape: [usize; 3]) -> GridGeometry {
+        GridGeometry {
+            shape,
+            ..self.density
+        }
+    }
+}

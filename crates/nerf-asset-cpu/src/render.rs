@@ -1,0 +1,462 @@
+//! The ray-marching renderer (SEMANTICS.md sections 9-11), parallel over bands of tiles.
+//!
+//! Rays of a tile are marched together: each round, every live ray advances (skips are
+//! scalar) to its next sample to evaluate; those samples are evaluated in SoA batches and
+//! composited in ray order. A ray's samples are still taken strictly in sequence, so the
+//! result is the per-ray definition exactly, independent of batching and thread count.
+//! Memory: per-thread scratch for one group of rays plus the output image.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use glam::Vec3;
+use nerf_asset_core::grid::{distance_value, occupied};
+use nerf_asset_core::ray::{
+    alpha, distance_jump, final_pixel, sample_point, slab, subpixel, MIN_TRANSMITTANCE,
+};
+use nerf_asset_core::reference::{
+    activate_feature, deferred_pixel, density_from_raw, sample_color,
+};
+use nerf_asset_core::{
+    BackendError, Camera, ColorMode, CoreError, Image, RenderOptions, RenderStats, Tone,
+};
+use rayon::prelude::*;
+
+use crate::batch::{Batch, LANES};
+use crate::prepared::CpuModel;
+use crate::simd;
+use crate::stages::encode_dir;
+
+/// Tile side in pixels; progress is reported per tile.
+pub const TILE: u32 = 16;
+
+/// Rays marched together (a tile's rays are processed in groups of this many).
+const GROUP: usize = 256;
+
+/// Number of tiles (progress units) of a `width x height` image.
+pub fn tile_count(width: u32, height: u32) -> usize {
+    (width.div_ceil(TILE) * height.div_ceil(TILE)) as usize
+}
+
+#[derive(Clone, Copy, Default)]
+struct Ray {
+    o: Vec3,
+    d: Vec3,
+    t: f32,
+    t1: f32,
+    tr: f32,
+    c: [f32; 3],
+    /// Depth numerator `sum w t` and denominator `sum w`.
+    wt: f32,
+    wsum: f32,
+    /// Deferred accumulators `A` and `Cd`; `Fs` lives in `Scratch::fs`.
+    a: f32,
+    cd: [f32; 3],
+    pixel: u32,
+    done: bool,
+}
+
+struct Scratch {
+    batch: Batch,
+    rays: Vec<Ray>,
+    /// Direction encoding per ray, `enc_len` each.
+    denc: Vec<f32>,
+    /// Deferred feature sums per ray, `n_spatial_features` each.
+    fs: Vec<f32>,
+    active: Vec<u32>,
+    lanes: [u32; LANES],
+    pts: [Vec3; LANES],
+    /// Per tile pixel: r, g, b, alpha, depth numerator, depth denominator.
+    acc: Vec<[f32; 6]>,
+}
+
+/// What a render needs besides the scratch.
+struct Job<'a> {
+    m: &'a CpuModel,
+    cam: &'a Camera,
+    o: &'a RenderOptions,
+    tone: Tone,
+    side: u32,
+    fma: bool,
+    enc_len: usize,
+    nf: usize,
+    /// Whether the vdep MLP runs per sample (everything but split + deferred).
+    vdep_per_sample: bool,
+}
+
+fn option_error(option: &'static str, message: String) -> BackendError {
+    BackendError::Core(CoreError::Option { option, message })
+}
+
+fn validate(cam: &Camera, o: &RenderOptions) -> Result<u32, BackendError> {
+    let side = o.spp_side().ok_or_else(|| {
+        option_error("spp", format!("{} is not a positive perfect square", o.spp))
+    })?;
+    if cam.width == 0 || cam.height == 0 {
+        return Err(option_error(
+            "size",
+            format!("image size {}x{} is empty", cam.width, cam.height),
+        ));
+    }
+    if !(o.gamma.is_finite() && o.gamma > 0.0) {
+        return Err(option_error("gamma", format!("{} must be > 0", o.gamma)));
+    }
+    if !o.exposure.is_finite() {
+        return Err(option_error(
+            "exposure",
+            format!("{} is not finite", o.exposure),
+        ));
+    }
+    if !(o.color_temperature.is_finite() && o.color_temperature > 0.0) {
+        return Err(option_error(
+            "color_temperature",
+            format!("{} must be > 0", o.color_temperature),
+        ));
+    }
+    if o.background.iter().any(|v| !v.is_finite()) {
+        return Err(option_error(
+            "background",
+            format!("{:?} is not finite", o.background),
+        ));
+    }
+    let basis = [cam.eye, cam.forward, cam.right, cam.up];
+    if basis.iter().any(|v| !v.is_finite()) || !cam.tan_half_fov.is_finite() {
+        return Err(option_error("camera", "the camera is not finite".into()));
+    }
+    Ok(side)
+}
+
+pub(crate) fn render(
+    m: &CpuModel,
+    cam: &Camera,
+    o: &RenderOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    fma: bool,
+) -> Result<Image, BackendError> {
+    let side = validate(cam, o)?;
+    let c = &m.core;
+    let job = Job {
+        m,
+        cam,
+        o,
+        tone: Tone::new(o.exposure, o.gamma, o.color_temperature),
+        side,
+        fma,
+        enc_len: 6 * c.viewdir_pos_freq,
+        nf: c.n_spatial_features,
+        vdep_per_sample: !(c.split_diffuse_vdep && c.conventions.color_mode == ColorMode::Deferred),
+    };
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let mut rgba = vec![0.0f32; w * h * 4];
+    let mut depth = vec![0.0f32; if o.depth { w * h } else { 0 }];
+    let total = tile_count(cam.width, cam.height);
+    let done = AtomicUsize::new(0);
+    let band = TILE as usize;
+    let new_scratch = || Scratch {
+        batch: Batch::new(m),
+        rays: vec![Ray::default(); GROUP],
+        denc: vec![0.0; GROUP * job.enc_len],
+        fs: vec![0.0; GROUP * job.nf],
+        active: Vec::with_capacity(GROUP),
+        lanes: [0; LANES],
+        pts: [Vec3::ZERO; LANES],
+        acc: vec![[0.0; 6]; band * band],
+    };
+    let on_tile = || {
+        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+        progress(n, total);
+    };
+    let stats = if o.depth {
+        rgba.par_chunks_mut(w * band * 4)
+            .zip(depth.par_chunks_mut(w * band))
+            .enumerate()
+            .map_init(new_scratch, |scr, (bi, (rgba, depth))| {
+                render_band(&job, scr, bi, rgba, Some(depth), &on_tile)
+            })
+            .reduce(RenderStats::default, sum_stats)
+    } else {
+        rgba.par_chunks_mut(w * band * 4)
+            .enumerate()
+            .map_init(new_scratch, |scr, (bi, rgba)| {
+                render_band(&job, scr, bi, rgba, None, &on_tile)
+            })
+            .reduce(RenderStats::default, sum_stats)
+    };
+    Ok(Image {
+        width: cam.width,
+        height: cam.height,
+        rgba,
+        depth: o.depth.then_some(depth),
+        stats,
+    })
+}
+
+fn sum_stats(mut a: RenderStats, b: RenderStats) -> RenderStats {
+    a.add(&b);
+    a
+}
+
+/// Renders rows `bi * TILE ..` (all tiles of the band) into `rgba` / `depth` (band-local rows).
+fn render_band(
+    job: &Job,
+    scr: &mut Scratch,
+    bi: usize,
+    rgba: &mut [f32],
+    mut depth: Option<&mut [f32]>,
+    on_tile: &(dyn Fn() + Sync),
+) -> RenderStats {
+    let w = job.cam.width as usize;
+    let th = rgba.len() / (w * 4);
+    let mut stats = RenderStats::default();
+    let tile = TILE as usize;
+    for x0 in (0..w).step_by(tile) {
+        let tw = tile.min(w - x0);
+        let npix = tw * th;
+        scr.acc[..npix].fill([0.0; 6]);
+        let spp = (job.side * job.side) as usize;
+        let nrays = npix * spp;
+        for g0 in (0..nrays).step_by(GROUP) {
+            let ng = GROUP.min(nrays - g0);
+            for r in 0..ng {
+                let ray_id = g0 + r;
+                let (pix, sub) = (ray_id / spp, (ray_id % spp) as u32);
+                let px = (x0 + pix % tw) as u32;
+                let py = (bi * tile + pix / tw) as u32;
+                let (fx, fy) = subpixel(px, py, sub % job.side, sub / job.side, job.side);
+                let d = job.cam.ray_dir(fx, fy);
+                scr.rays[r] = start_ray(job, job.cam.eye, d, pix as u32);
+                encode_dir(
+                    job.m,
+                    d,
+                    &mut scr.denc[r * job.enc_len..(r + 1) * job.enc_len],
+                );
+                scr.fs[r * job.nf..(r + 1) * job.nf].fill(0.0);
+            }
+            stats.rays += ng as u64;
+            march_group(job, scr, ng, &mut stats);
+            finish_group(job, scr, ng);
+        }
+        // Mean of the sub-samples; depth weighted by the sub-samples' opacity weights.
+        for pix in 0..npix {
+            let a = scr.acc[pix];
+            let (lx, ly) = (x0 + pix % tw, pix / tw);
+            let out = &mut rgba[(ly * w + lx) * 4..(ly * w + lx) * 4 + 4];
+            for ch in 0..4 {
+                out[ch] = a[ch] / spp as f32;
+            }
+            if let Some(depth) = depth.as_deref_mut() {
+                depth[ly * w + lx] = if a[5] > 0.0 { a[4] / a[5] } else { 0.0 };
+            }
+        }
+        on_tile();
+    }
+    stats
+}
+
+fn start_ray(job: &Job, o: Vec3, d: Vec3, pixel: u32) -> Ray {
+    let c = &job.m.core;
+    let mut ray = Ray {
+        o,
+        d,
+        tr: 1.0,
+        pixel,
+        done: true,
+        ..Ray::default()
+    };
+    if let Some((t0, t1)) = slab(o, d, c.bbox_min, c.bbox_max) {
+        ray.t = t0;
+        ray.t1 = t1;
+        ray.done = t0 >= t1;
+    }
+    ray
+}
+
+/// Advances `ray` through skipped space to its next sample point, or `None` when it leaves
+/// the box. A step too small to change `t` in f32 (a camera absurdly far away) ends the ray
+/// rather than loop forever.
+#[inline]
+fn advance(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Option<Vec3> {
+    let c = &job.m.core;
+    let dt = c.dt;
+    while ray.t < ray.t1 {
+        let p = sample_point(ray.o, ray.d, ray.t, dt);
+        stats.steps += 1;
+        if job.o.distance_skip {
+            let g = &job.m.distance;
+            let s = distance_value(
+                c.distance.max,
+                g.sample_unit(&c.distance.data, &g.cell(g.continuous_index(p))),
+            );
+            if let Some(t) = distance_jump(ray.t, s, c.distance_spacing, dt) {
+                stats.skipped_distance += 1;
+                if t <= ray.t {
+                    return None;
+                }
+                ray.t = t;
+                continue;
+            }
+        }
+        if job.o.occupancy_skip {
+            let g = &job.m.density;
+            let q = g.max_q(&c.density.data, &g.cell(g.continuous_index(p)));
+            if !occupied(q, c.q_tau) {
+                stats.skipped_occupancy += 1;
+                let t = ray.t + dt;
+                if t <= ray.t {
+                    return None;
+                }
+                ray.t = t;
+                continue;
+            }
+        }
+        return Some(p);
+    }
+    None
+}
+
+/// Marches rays `0..ng` of the group to completion.
+fn march_group(job: &Job, scr: &mut Scratch, ng: usize, stats: &mut RenderStats) {
+    scr.active.clear();
+    scr.active
+        .extend((0..ng as u32).filter(|&r| !scr.rays[r as usize].done));
+    while !scr.active.is_empty() {
+        let mut nl = 0;
+        let mut k = 0;
+        while k < scr.active.len() {
+            let r = scr.active[k];
+            match advance(job, &mut scr.rays[r as usize], stats) {
+                Some(p) => {
+                    scr.pts[nl] = p;
+                    scr.lanes[nl] = r;
+                    nl += 1;
+                    k += 1;
+                    if nl == LANES {
+                        evaluate(job, scr, nl, stats);
+                        nl = 0;
+                    }
+                }
+                None => {
+                    scr.rays[r as usize].done = true;
+                    scr.active.swap_remove(k);
+                }
+            }
+        }
+        if nl > 0 {
+            evaluate(job, scr, nl, stats);
+        }
+        let rays = &scr.rays;
+        scr.active.retain(|&r| !rays[r as usize].done);
+    }
+}
+
+/// Evaluates the pending samples of lanes `0..nl` and composites them into their rays.
+fn evaluate(job: &Job, scr: &mut Scratch, nl: usize, stats: &mut RenderStats) {
+    let m = job.m;
+    let c = &m.core;
+    stats.samples_evaluated += nl as u64;
+    let Scratch {
+        batch,
+        rays,
+        denc,
+        fs,
+        lanes,
+        pts,
+        ..
+    } = scr;
+    crate::stages::load_points(m, batch, &pts[..nl]);
+    simd::encode(job.fma, m, batch);
+    simd::spatial(job.fma, m, batch);
+    let act = c.conventions.feature_activation;
+    let (nf, el) = (job.nf, job.enc_len);
+    if job.vdep_per_sample {
+        for (lane, &r) in lanes[..nl].iter().enumerate() {
+            for f in 0..nf {
+                batch.z[f * LANES + lane] = activate_feature(act, Batch::at(&batch.s, 4 + f, lane));
+            }
+            let e = &denc[r as usize * el..(r as usize + 1) * el];
+            for (j, v) in e.iter().enumerate() {
+                batch.z[(nf + j) * LANES + lane] = *v;
+            }
+        }
+        batch.n = nl;
+        simd::vdep(job.fma, m, batch);
+    }
+    let dt = c.dt;
+    let mode = c.conventions.color_mode;
+    let split = c.split_diffuse_vdep;
+    for (lane, &r) in lanes[..nl].iter().enumerate() {
+        let ray = &mut rays[r as usize];
+        let s = |row: usize| Batch::at(&batch.s, row, lane);
+        let a = alpha(density_from_raw(s(0)), dt);
+        let w = ray.tr * a;
+        if job.vdep_per_sample {
+            let v = |row: usize| Batch::at(&batch.v, row, lane);
+            let col = sample_color(mode, split, [s(1), s(2), s(3)], [v(0), v(1), v(2)]);
+            for ch in 0..3 {
+                ray.c[ch] += w * col[ch];
+            }
+        } else {
+            ray.a += w;
+            for ch in 0..3 {
+                ray.cd[ch] += w * nerf_asset_core::reference::sigmoid(s(1 + ch));
+            }
+            let f = &mut fs[r as usize * nf..(r as usize + 1) * nf];
+            for (k, fk) in f.iter_mut().enumerate() {
+                *fk += w * activate_feature(act, s(4 + k));
+            }
+        }
+        ray.tr *= 1.0 - a;
+        ray.wt += w * (ray.t + dt * 0.5);
+        ray.wsum += w;
+        ray.t += dt;
+        if ray.tr < MIN_TRANSMITTANCE {
+            ray.done = true;
+        }
+    }
+}
+
+/// Final colour of rays `0..ng` (the deferred vdep pass where needed) into the tile accumulators.
+fn finish_group(job: &Job, scr: &mut Scratch, ng: usize) {
+    let m = job.m;
+    if !job.vdep_per_sample {
+        // Deferred: one vdep evaluation per ray with A > 0, batched.
+        let (nf, el) = (job.nf, job.enc_len);
+        let mut r = 0;
+        while r < ng {
+            let mut nl = 0;
+            while r < ng && nl < LANES {
+                let ray = scr.rays[r];
+                if ray.a > 0.0 {
+                    for f in 0..nf {
+                        scr.batch.z[f * LANES + nl] = scr.fs[r * nf + f] / ray.a;
+                    }
+                    for j in 0..el {
+                        scr.batch.z[(nf + j) * LANES + nl] = scr.denc[r * el + j];
+                    }
+                    scr.lanes[nl] = r as u32;
+                    nl += 1;
+                }
+                r += 1;
+            }
+            if nl == 0 {
+                continue;
+            }
+            scr.batch.n = nl;
+            simd::vdep(job.fma, m, &mut scr.batch);
+            for lane in 0..nl {
+                let ray = &mut scr.rays[scr.lanes[lane] as usize];
+                let v = [0, 1, 2].map(|row| Batch::at(&scr.batch.v, row, lane));
+                ray.c = deferred_pixel(ray.a, ray.cd, v);
+            }
+        }
+    }
+    for ray in &scr.rays[..ng] {
+        let px = final_pixel(ray.c, ray.tr, job.tone.scale, job.o.background);
+        let acc = &mut scr.acc[ray.pixel as usize];
+        for ch in 0..3 {
+            acc[ch] += px[ch];
+        }
+        acc[3] += 1.0 - ray.tr;
+        acc[4] += ray.wt;
+        acc[5] += ray.wsum;
+    }
+}

@@ -1,0 +1,356 @@
+//! The batched stage probes of the [`Backend`](nerf_asset_core::Backend) trait and the
+//! full per-point `query`, parallel over chunks of points with per-thread scratch.
+
+use glam::Vec3;
+use nerf_asset_core::grid::occupied;
+use nerf_asset_core::reference::{
+    activate_feature, density_from_raw, encode_direction, level_coords, sample_color, sigmoid, warp,
+};
+use nerf_asset_core::BackendError;
+use rayon::prelude::*;
+
+use crate::batch::{corner_indices, Batch, LANES};
+use crate::prepared::CpuModel;
+use crate::simd;
+
+/// Points per parallel task.
+const CHUNK: usize = 1024;
+
+/// Error unless every point is finite.
+pub(crate) fn check_points(pts: &[Vec3], what: &str) -> Result<(), BackendError> {
+    match pts.iter().position(|p| !p.is_finite()) {
+        Some(i) => Err(BackendError::InvalidInput(format!(
+            "{what} {i} is not finite: {}",
+            pts[i]
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// Error unless every direction is finite and non-zero (they are normalized).
+pub(crate) fn check_dirs(dirs: &[Vec3]) -> Result<(), BackendError> {
+    match dirs
+        .iter()
+        .position(|d| !d.is_finite() || d.length_squared() == 0.0)
+    {
+        Some(i) => Err(BackendError::InvalidInput(format!(
+            "direction {i} is zero or not finite: {}",
+            dirs[i]
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// Warps `pts` into lanes `0..pts.len()` of `batch.u`.
+#[inline]
+pub(crate) fn load_points(m: &CpuModel, batch: &mut Batch, pts: &[Vec3]) {
+    let c = &m.core;
+    for (u, p) in batch.u.iter_mut().zip(pts) {
+        *u = warp(c.conventions.warp, *p, c.warp_bound, c.bbox_min, c.bbox_max);
+    }
+    batch.n = pts.len();
+}
+
+/// Runs `f(batch, first, points, out)` over sub-batches of at most `LANES` points starting
+/// at index `first`, in parallel chunks; `out` has `stride` values per point.
+fn for_batches<T: Send>(
+    m: &CpuModel,
+    pts: &[Vec3],
+    stride: usize,
+    out: &mut [T],
+    f: impl Fn(&mut Batch, usize, &[Vec3], &mut [T]) + Sync,
+) {
+    if stride == 0 {
+        return;
+    }
+    out.par_chunks_mut(CHUNK * stride)
+        .zip(pts.par_chunks(CHUNK))
+        .enumerate()
+        .for_each_init(
+            || Batch::new(m),
+            |batch, (ci, (o, p))| {
+                for (si, (o, p)) in o
+                    .chunks_mut(LANES * stride)
+                    .zip(p.chunks(LANES))
+                    .enumerate()
+                {
+                    f(batch, ci * CHUNK + si * LANES, p, o);
+                }
+            },
+        );
+}
+
+/// Copies SoA rows `rows` of `buf` into an AoS output of `stride` values per lane.
+#[inline]
+fn store_rows(buf: &[f32], rows: std::ops::Range<usize>, n: usize, out: &mut [f32]) {
+    let stride = rows.len();
+    for lane in 0..n {
+        for (j, r) in rows.clone().enumerate() {
+            out[lane * stride + j] = Batch::at(buf, r, lane);
+        }
+    }
+}
+
+/// Fills `batch.z` lanes `0..n` with activated features `feat(lane, f)` then `enc(d)`.
+#[inline]
+pub(crate) fn load_vdep_input(
+    m: &CpuModel,
+    batch: &mut Batch,
+    n: usize,
+    feat: impl Fn(usize, usize) -> f32,
+    dir_enc: impl Fn(usize, &mut [f32]),
+    scratch: &mut [f32],
+) {
+    let c = &m.core;
+    let nf = c.n_spatial_features;
+    let act = c.conventions.feature_activation;
+    for lane in 0..n {
+        for f in 0..nf {
+            batch.z[f * LANES + lane] = activate_feature(act, feat(lane, f));
+        }
+        dir_enc(lane, scratch);
+        for (j, e) in scratch.iter().enumerate() {
+            batch.z[(nf + j) * LANES + lane] = *e;
+        }
+    }
+    batch.n = n;
+}
+
+/// Direction encoding of a (not necessarily unit) direction, normalized first.
+#[inline]
+pub(crate) fn encode_dir(m: &CpuModel, d: Vec3, out: &mut [f32]) {
+    let c = &m.core;
+    encode_direction(
+        d.normalize(),
+        c.viewdir_pos_freq,
+        c.conventions.dir_encoding,
+        c.conventions.dir_pi,
+        out,
+    );
+}
+
+pub(crate) fn hash_indices(
+    m: &CpuModel,
+    pts: &[Vec3],
+    level: usize,
+) -> Result<Vec<[u32; 8]>, BackendError> {
+    check_points(pts, "point")?;
+    let lv = *m.levels.get(level).ok_or_else(|| {
+        BackendError::InvalidInput(format!(
+            "level {level} out of range: the asset has {} levels",
+            m.levels.len()
+        ))
+    })?;
+    let c = &m.core;
+    let mode = c.conventions.grid_mode;
+    Ok(pts
+        .par_iter()
+        .map(|p| {
+            let u = warp(c.conventions.warp, *p, c.warp_bound, c.bbox_min, c.bbox_max);
+            let (base, _) = level_coords(mode, u, lv.res);
+            corner_indices(mode, lv, base, c.table_size as u32)
+        })
+        .collect())
+}
+
+pub(crate) fn encode(m: &CpuModel, pts: &[Vec3], fma: bool) -> Result<Vec<f32>, BackendError> {
+    check_points(pts, "point")?;
+    let stride = m.core.encoded_len();
+    let mut out = vec![0.0; pts.len() * stride];
+    for_batches(m, pts, stride, &mut out, |batch, _, p, o| {
+        load_points(m, batch, p);
+        simd::encode(fma, m, batch);
+        store_rows(&batch.enc, 0..stride, p.len(), o);
+    });
+    Ok(out)
+}
+
+pub(crate) fn spatial(m: &CpuModel, pts: &[Vec3], fma: bool) -> Result<Vec<f32>, BackendError> {
+    check_points(pts, "point")?;
+    let stride = m.core.spatial_outputs();
+    let mut out = vec![0.0; pts.len() * stride];
+    for_batches(m, pts, stride, &mut out, |batch, _, p, o| {
+        load_points(m, batch, p);
+        simd::encode(fma, m, batch);
+        simd::spatial(fma, m, batch);
+        store_rows(&batch.s, 0..stride, p.len(), o);
+    });
+    Ok(out)
+}
+
+pub(crate) fn view(
+    m: &CpuModel,
+    feats: &[f32],
+    dirs: &[Vec3],
+    fma: bool,
+) -> Result<Vec<f32>, BackendError> {
+    let nf = m.core.n_spatial_features;
+    if feats.len() != dirs.len() * nf {
+        return Err(BackendError::InvalidInput(format!(
+            "view: {} feature values for {} directions, expected {} per direction",
+            feats.len(),
+            dirs.len(),
+            nf
+        )));
+    }
+    if let Some(i) = feats.iter().position(|f| !f.is_finite()) {
+        return Err(BackendError::InvalidInput(format!(
+            "feature value {i} is not finite"
+        )));
+    }
+    check_dirs(dirs)?;
+    let stride = m.core.vdep_outputs();
+    let mut out = vec![0.0; dirs.len() * stride];
+    for_batches(m, dirs, stride, &mut out, |batch, first, d, o| {
+        let f = &feats[first * nf..(first + d.len()) * nf];
+        let mut scratch = std::mem::take(&mut batch.dir_scratch);
+        load_vdep_input(
+            m,
+            batch,
+            d.len(),
+            |lane, k| f[lane * nf + k],
+            |lane, out| encode_dir(m, d[lane], out),
+            &mut scratch,
+        );
+        batch.dir_scratch = scratch;
+        simd::vdep(fma, m, batch);
+        store_rows(&batch.v, 0..stride, d.len(), o);
+    });
+    Ok(out)
+}
+
+pub(crate) fn density_nodes_into(
+    m: &CpuModel,
+    shape: [usize; 3],
+    first: usize,
+    out: &mut [f32],
+    fma: bool,
+) -> Result<(), BackendError> {
+    let geom = m.grid_geometry(shape);
+    let total = geom.len();
+    if first + out.len() > total {
+        return Err(BackendError::InvalidInput(format!(
+            "density nodes {first}..{} outside a grid of {total} nodes",
+            first + out.len()
+        )));
+    }
+    out.par_chunks_mut(CHUNK).enumerate().for_each_init(
+        || (Batch::new(m), [Vec3::ZERO; LANES]),
+        |(batch, pts), (ci, o)| {
+            for (si, o) in o.chunks_mut(LANES).enumerate() {
+                let start = first + ci * CHUNK + si * LANES;
+                for (lane, p) in pts.iter_mut().take(o.len()).enumerate() {
+                    *p = geom.node_position(geom.unflatten(start + lane));
+                }
+                load_points(m, batch, &pts[..o.len()]);
+                simd::encode(fma, m, batch);
+                simd::spatial(fma, m, batch);
+                for (lane, v) in o.iter_mut().enumerate() {
+                    *v = Batch::at(&batch.s, 0, lane);
+                }
+            }
+        },
+    );
+    Ok(())
+}
+
+pub(crate) fn occupancy(m: &CpuModel, pts: &[Vec3]) -> Result<Vec<bool>, BackendError> {
+    check_points(pts, "point")?;
+    let g = &m.density;
+    let data = &m.core.density.data;
+    let q_tau = m.core.q_tau;
+    Ok(pts
+        .par_iter()
+        .map(|p| occupied(g.max_q(data, &g.cell(g.continuous_index(*p))), q_tau))
+        .collect())
+}
+
+/// Everything `query` reports per point (SEMANTICS.md sections 5-7); flat arrays, one
+/// stride per field, point-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QueryOutput {
+    /// Number of points.
+    pub len: usize,
+    /// Raw spatial MLP output `s`, stride [`QueryOutput::spatial_stride`].
+    pub spatial: Vec<f32>,
+    pub spatial_stride: usize,
+    /// `exp(min(s0, 15))`.
+    pub sigma: Vec<f32>,
+    /// `sigmoid(s[1..4])`.
+    pub diffuse: Vec<[f32; 3]>,
+    /// `s[4..]` after `feature_activation`, stride [`QueryOutput::feature_stride`].
+    pub features: Vec<f32>,
+    pub feature_stride: usize,
+    /// Raw vdep output `v`, stride [`QueryOutput::vdep_stride`]; empty without directions.
+    pub vdep: Vec<f32>,
+    pub vdep_stride: usize,
+    /// Per-sample colour (section 7); empty without directions. Under `deferred` this is
+    /// the colour the pixel would get from this one sample alone with full weight
+    /// (`min(diffuse + spec, 1)`, i.e. the additive value).
+    pub color: Vec<[f32; 3]>,
+}
+
+pub(crate) fn query(
+    m: &CpuModel,
+    pts: &[Vec3],
+    dirs: Option<&[Vec3]>,
+    fma: bool,
+) -> Result<QueryOutput, BackendError> {
+    if let Some(d) = dirs {
+        if d.len() != pts.len() {
+            return Err(BackendError::InvalidInput(format!(
+                "query: {} points but {} directions",
+                pts.len(),
+                d.len()
+            )));
+        }
+    }
+    let c = &m.core;
+    let so = c.spatial_outputs();
+    let nf = c.n_spatial_features;
+    let spatial_raw = spatial(m, pts, fma)?;
+    let act = c.conventions.feature_activation;
+    let sigma = (0..pts.len())
+        .map(|i| density_from_raw(spatial_raw[i * so]))
+        .collect();
+    let diffuse: Vec<[f32; 3]> = (0..pts.len())
+        .map(|i| [1, 2, 3].map(|j| sigmoid(spatial_raw[i * so + j])))
+        .collect();
+    let raw_features: Vec<f32> = (0..pts.len())
+        .flat_map(|i| spatial_raw[i * so + 4..i * so + 4 + nf].iter().copied())
+        .collect();
+    let features = raw_features
+        .iter()
+        .map(|&f| activate_feature(act, f))
+        .collect();
+    let vo = c.vdep_outputs();
+    let (vdep, color) = match dirs {
+        None => (Vec::new(), Vec::new()),
+        Some(d) => {
+            let v = view(m, &raw_features, d, fma)?;
+            let color = (0..pts.len())
+                .map(|i| {
+                    sample_color(
+                        c.conventions.color_mode,
+                        c.split_diffuse_vdep,
+                        [1, 2, 3].map(|j| spatial_raw[i * so + j]),
+                        [0, 1, 2].map(|j| v[i * vo + j]),
+                    )
+                })
+                .collect();
+            (v, color)
+        }
+    };
+    Ok(QueryOutput {
+        len: pts.len(),
+        spatial: spatial_raw,
+        spatial_stride: so,
+        sigma,
+        diffuse,
+        features,
+        feature_stride: nf,
+        vdep,
+        vdep_stride: vo,
+        color,
+    })
+}
