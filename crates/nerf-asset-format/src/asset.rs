@@ -23,6 +23,16 @@ pub struct Layer {
 }
 
 impl Layer {
+    /// A layer whose `*_shape` arrays are the flat lengths (`[n_in * n_out]`, `[n_out]`),
+    /// as the reference exporter writes them.
+    pub fn new(weight: Vec<f32>, bias: Vec<f32>) -> Self {
+        Layer {
+            weight_shape: vec![weight.len() as u64],
+            bias_shape: vec![bias.len() as u64],
+            weight,
+            bias,
+        }
+    }
     /// Number of outputs: the bias length (SEMANTICS.md section 3).
     pub fn n_out(&self) -> usize {
         self.bias.len()
@@ -74,6 +84,9 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    pub fn is_empty(&self) -> bool {
+        self.verts.is_empty() && self.faces.is_empty()
+    }
     pub fn vertex_count(&self) -> usize {
         self.verts.len() / 3
     }
@@ -119,7 +132,8 @@ pub struct Asset {
     pub distance: Grid,
     pub sigma_threshold: f32,
     pub optional: Optional,
-    /// `mesh_verts`/`mesh_faces`; `None` when absent or empty.
+    /// `mesh_verts`/`mesh_faces`; `None` when the keys are absent, `Some` (possibly empty)
+    /// when present, so that a round trip keeps them. [`Asset::mesh_if_any`] filters empties.
     pub mesh: Option<Mesh>,
     /// Keys this crate does not know, kept verbatim and written back unchanged (in file order).
     pub unknown: Map<String, Value>,
@@ -168,6 +182,12 @@ macro_rules! accessor {
 }
 
 impl Asset {
+    /// The mesh when there is one with at least one face (SEMANTICS.md section 12: empty or
+    /// absent means no mesh).
+    pub fn mesh_if_any(&self) -> Option<&Mesh> {
+        self.mesh.as_ref().filter(|m| m.face_count() > 0)
+    }
+
     accessor!(model_type, String, defaults::MODEL_TYPE.to_string());
     accessor!(version, String, defaults::VERSION.to_string());
     accessor!(bbox_min_xzy, [f32; 3], defaults::BBOX_MIN);

@@ -42,7 +42,7 @@ pub fn unpack(layout: WeightLayout, stored: &[f32], n_in: usize, n_out: usize) -
         "weight length must be n_in * n_out"
     );
     assert!(
-        n_in % 4 == 0 && n_out % 4 == 0,
+        n_in.is_multiple_of(4) && n_out.is_multiple_of(4),
         "layer sizes must be multiples of 4"
     );
     let mut logical = vec![0.0; n_in * n_out];
@@ -62,7 +62,7 @@ pub fn pack(layout: WeightLayout, logical: &[f32], n_in: usize, n_out: usize) ->
         "weight length must be n_in * n_out"
     );
     assert!(
-        n_in % 4 == 0 && n_out % 4 == 0,
+        n_in.is_multiple_of(4) && n_out.is_multiple_of(4),
         "layer sizes must be multiples of 4"
     );
     let mut stored = vec![0.0; n_in * n_out];
