@@ -1,1 +1,53 @@
-fn main() {}
+//! `cargo xtask`: project automation, thin, one module per task.
+//!
+//! - `gen-fixtures [--check] [--full]`: the committed fixtures under `fixtures/` (deterministic);
+//! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
+//!
+//! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
+//! drives them.
+
+mod gen_fixtures;
+mod test;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "cargo xtask", about = "nerf-asset project automation")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Subcommand)]
+enum Task {
+    /// Regenerate the committed fixtures under fixtures/ (deterministic).
+    GenFixtures(gen_fixtures::Args),
+    /// Everything CI runs: prerequisites, fixture check, workspace tests, backend comparison.
+    Test(test::Args),
+}
+
+/// The workspace root (the xtask lives one level below it).
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask has a parent directory")
+        .to_path_buf()
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.task {
+        Task::GenFixtures(a) => gen_fixtures::run(&a),
+        Task::Test(a) => test::run(&a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("xtask: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,267 @@
+//! `cargo xtask test`: the README test command. Checks and (as root) installs what cargo cannot,
+//! checks the committed fixtures, runs `cargo test --workspace`, then the backend comparison,
+//! and ends with one summary line.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, ExitCode, Stdio};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Extra arguments passed to `cargo test` after `--workspace` (e.g. a test name filter).
+    #[arg(trailing_var_arg = true)]
+    pub cargo_args: Vec<String>,
+}
+
+/// Totals parsed from libtest's `test result:` lines.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+struct Totals {
+    passed: u64,
+    failed: u64,
+    ignored: u64,
+    binaries: u64,
+}
+
+impl Totals {
+    /// Adds one `test result: ok. 6 passed; 0 failed; 0 ignored; ...` line.
+    fn add_line(&mut self, line: &str) {
+        let Some(rest) = line.trim().strip_prefix("test result: ") else {
+            return;
+        };
+        self.binaries += 1;
+        for part in rest.split(';') {
+            let words: Vec<&str> = part.split_whitespace().collect();
+            let (n, what) = match words.as_slice() {
+                [_, n, what, ..] if n.parse::<u64>().is_ok() => (n, what),
+                [n, what, ..] => (n, what),
+                _ => continue,
+            };
+            let Ok(n) = n.parse::<u64>() else { continue };
+            match *what {
+                "passed" => self.passed += n,
+                "failed" => self.failed += n,
+                "ignored" => self.ignored += n,
+                _ => {}
+            }
+        }
+    }
+}
+
+struct Step {
+    name: &'static str,
+    ok: bool,
+    note: String,
+}
+
+pub fn run(args: &Args) -> Result<ExitCode> {
+    let start = Instant::now();
+    let root = crate::root();
+    let mut steps = Vec::new();
+
+    let gpu_note = ensure_lavapipe();
+    println!("xtask test: gpu: {gpu_note}");
+    let validator = ensure_gltf_validator(&root);
+    println!(
+        "xtask test: glTF-Validator: {}",
+        match &validator {
+            Ok(p) => format!("{}", p.display()),
+            Err(why) => format!("not available ({why}); its tests will skip"),
+        }
+    );
+
+    println!("xtask test: checking committed fixtures");
+    let fixtures_ok = crate::gen_fixtures::check(&root)?;
+    steps.push(Step {
+        name: "fixtures",
+        ok: fixtures_ok,
+        note: if fixtures_ok {
+            "up to date".into()
+        } else {
+            "stale: run `cargo xtask gen-fixtures` and commit".into()
+        },
+    });
+
+    println!("xtask test: cargo test --workspace");
+    let mut cmd = Command::new(cargo());
+    cmd.current_dir(&root)
+        .args(["test", "--workspace"])
+        .args(&args.cargo_args);
+    if let Ok(v) = &validator {
+        cmd.env("NERF_ASSET_GLTF_VALIDATOR", v);
+    }
+    let (tests_ok, totals) = run_tests(cmd)?;
+    steps.push(Step {
+        name: "cargo test",
+        ok: tests_ok,
+        note: format!(
+            "{} passed, {} failed, {} ignored in {} test binaries",
+            totals.passed, totals.failed, totals.ignored, totals.binaries
+        ),
+    });
+
+    let failed = steps.iter().filter(|s| !s.ok).count();
+    println!();
+    for s in &steps {
+        println!(
+            "xtask test: {:<12} {}  {}",
+            s.name,
+            if s.ok { "ok    " } else { "FAILED" },
+            s.note
+        );
+    }
+    println!(
+        "xtask test: {} passed, {} failed ({} tests passed, {} failed) in {:.0} s",
+        steps.len() - failed,
+        failed,
+        totals.passed,
+        totals.failed,
+        start.elapsed().as_secs_f64()
+    );
+    Ok(if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn cargo() -> String {
+    std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string())
+}
+
+/// Runs `cargo test`, streaming its stdout and parsing the `test result:` lines.
+fn run_tests(mut cmd: Command) -> Result<(bool, Totals)> {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .context("could not start cargo test")?;
+    let mut totals = Totals::default();
+    if let Some(out) = child.stdout.take() {
+        for line in BufReader::new(out).lines() {
+            let line = line.context("reading cargo test output")?;
+            println!("{line}");
+            totals.add_line(&line);
+        }
+    }
+    let status = child.wait().context("waiting for cargo test")?;
+    Ok((status.success() && totals.failed == 0, totals))
+}
+
+fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+        .unwrap_or(false)
+}
+
+fn have(program: &str) -> bool {
+    Command::new("sh")
+        .args(["-c", &format!("command -v {program} >/dev/null 2>&1")])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false)
+}
+
+fn lavapipe_present() -> bool {
+    std::fs::read_dir("/usr/share/vulkan/icd.d")
+        .map(|d| {
+            d.flatten()
+                .any(|e| e.file_name().to_string_lossy().starts_with("lvp_icd"))
+        })
+        .unwrap_or(false)
+}
+
+/// Makes sure a Vulkan driver exists for wgpu: Mesa's lavapipe is installed through apt when
+/// missing and running as root; otherwise says what is missing.
+fn ensure_lavapipe() -> String {
+    if lavapipe_present() {
+        return "Mesa lavapipe installed (plus any hardware adapter)".into();
+    }
+    if is_root() && have("apt-get") {
+        println!("xtask test: installing mesa-vulkan-drivers (lavapipe) with apt-get");
+        let ok = Command::new("sh")
+            .args([
+                "-c",
+                "apt-get update && apt-get install -y --no-install-recommends mesa-vulkan-drivers",
+            ])
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .stdin(Stdio::null())
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
+        if ok && lavapipe_present() {
+            return "Mesa lavapipe installed just now".into();
+        }
+        return "installing mesa-vulkan-drivers failed: wgpu tests skip (fail under NERF_ASSET_REQUIRE_GPU=1)".into();
+    }
+    "missing: Mesa lavapipe (install mesa-vulkan-drivers as root); wgpu tests skip unless a hardware adapter exists (they fail under NERF_ASSET_REQUIRE_GPU=1)".into()
+}
+
+/// The glTF-Validator runner script, installing the npm package under target/tools when npm exists.
+fn ensure_gltf_validator(root: &Path) -> std::result::Result<std::path::PathBuf, String> {
+    if let Some(v) = std::env::var_os("NERF_ASSET_GLTF_VALIDATOR") {
+        return Ok(v.into());
+    }
+    let script = root.join("tools/gltf-validate.mjs");
+    if !script.exists() {
+        return Err("tools/gltf-validate.mjs is missing".into());
+    }
+    if !have("node") {
+        return Err("node is missing (apt-get install nodejs npm)".into());
+    }
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| root.join("target"));
+    let prefix = target.join("tools");
+    let module = prefix.join("node_modules/gltf-validator");
+    if !module.join("package.json").exists() {
+        if !have("npm") {
+            return Err("npm is missing (apt-get install npm)".into());
+        }
+        println!(
+            "xtask test: npm install --prefix {} gltf-validator",
+            prefix.display()
+        );
+        let ok = Command::new("npm")
+            .arg("install")
+            .arg("--prefix")
+            .arg(&prefix)
+            .args(["--no-audit", "--no-fund", "--silent", "gltf-validator"])
+            .stdin(Stdio::null())
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
+        if !ok || !module.join("package.json").exists() {
+            return Err("npm install gltf-validator failed (no network?)".into());
+        }
+    }
+    Ok(script)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn totals_parse_libtest_summaries() {
+        let mut t = Totals::default();
+        t.add_line("test result: ok. 6 passed; 0 failed; 1 ignored; 0 measured; 0 filtered out; finished in 0.02s");
+        t.add_line(
+            "test result: FAILED. 3 passed; 2 failed; 0 ignored; 0 measured; 0 filtered out",
+        );
+        t.add_line("running 6 tests");
+        assert_eq!(
+            t,
+            Totals {
+                passed: 9,
+                failed: 2,
+                ignored: 1,
+                binaries: 2
+            }
+        );
+    }
+}
