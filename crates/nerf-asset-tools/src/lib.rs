@@ -12,6 +12,7 @@ pub mod calibrate;
 pub mod check_density;
 pub mod edt;
 pub mod error;
+pub mod images;
 pub mod synth;
 
 pub use error::ToolsError;
