@@ -365,3 +365,158 @@ pub fn bake<B: Backend>(
     out.distance = distance;
     Ok((out, report))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{AnalyticKind, SynthKind, SynthSpec};
+    use nerf_asset::cpu::Cpu;
+
+    fn sphere(conventions: Conventions) -> (Asset, Model) {
+        let spec = SynthSpec::new(SynthKind::Analytic(AnalyticKind::Sphere), false)
+            .with_conventions(conventions);
+        let (asset, _) = crate::synth::synthesize(&Cpu::new(), &spec, &mut |_| {}).unwrap();
+        let model = Model::new(&asset, &conventions).unwrap();
+        (asset, model)
+    }
+
+    #[test]
+    fn sphere_bake_gives_the_analytic_occupancy() {
+        for c in [
+            Conventions::default(),
+            Conventions {
+                grid_order: GridOrder::F,
+                grid_align: GridAlign::Cell,
+                ..Conventions::default()
+            },
+        ] {
+            let (asset, model) = sphere(c);
+            let lattice = NodeLattice::new(&model, asset.density.shape);
+            let cell = lattice.cell_diagonal();
+            let q_tau = q_tau(asset.density.max, asset.sigma_threshold);
+            let mut wrong = 0;
+            for idx in 0..lattice.len() {
+                let r = lattice.position(idx).length();
+                let occ = asset.density.data[idx] as u32 >= q_tau;
+                if (r < 0.5 - cell && !occ) || (r > 0.5 + cell && occ) {
+                    wrong += 1;
+                }
+            }
+            assert_eq!(wrong, 0, "{c:?}: nodes off the analytic occupancy");
+            assert!(
+                asset.distance.max > 0.4,
+                "distance_max {}",
+                asset.distance.max
+            );
+        }
+    }
+
+    #[test]
+    fn chunked_bake_matches_density_nodes() {
+        let spec = SynthSpec::new(SynthKind::Random, false).with_seed(3);
+        let (asset, _) = crate::synth::build_unbaked(&spec).unwrap();
+        let cpu = Cpu::new();
+        let model = Model::new(&asset, &spec.conventions).unwrap();
+        let prepared = cpu.prepare(&model).unwrap();
+        let shape = [9, 7, 5];
+        let ours = density_values(&cpu, &prepared, &model, shape, &mut |_| {}).unwrap();
+        let theirs = cpu.density_nodes(&prepared, shape).unwrap();
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert!((a - b).abs() <= 1e-4 + 1e-4 * a.abs(), "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn distance_grid_is_a_tight_lower_bound() {
+        for c in [
+            Conventions::default(),
+            Conventions {
+                grid_order: GridOrder::F,
+                grid_align: GridAlign::Cell,
+                ..Conventions::default()
+            },
+        ] {
+            let spec = SynthSpec::new(SynthKind::Random, false)
+                .with_seed(5)
+                .with_conventions(c);
+            let (asset, _) = crate::synth::synthesize(&Cpu::new(), &spec, &mut |_| {}).unwrap();
+            let model = Model::new(&asset, &c).unwrap();
+            let dens = NodeLattice::new(&model, asset.density.shape);
+            let dist = NodeLattice::new(&model, asset.distance.shape);
+            let q_tau = q_tau(asset.density.max, asset.sigma_threshold);
+            let occupied: Vec<Vec3> = (0..dens.len())
+                .filter(|&i| asset.density.data[i] as u32 >= q_tau)
+                .map(|i| dens.position(i))
+                .collect();
+            assert!(!occupied.is_empty());
+            let h = dens.cell_diagonal();
+            let dmax = asset.distance.max;
+            let mut positive = 0;
+            for idx in 0..dist.len() {
+                let p = dist.position(idx);
+                let e = occupied
+                    .iter()
+                    .map(|o| (*o - p).length())
+                    .fold(f32::INFINITY, f32::min);
+                let q = asset.distance.data[idx] as f32 / 255.0;
+                let decoded = dmax * q * q;
+                assert!(
+                    decoded <= e + 1e-5,
+                    "{c:?} node {idx}: {decoded} > true {e}"
+                );
+                // Tight: truncation loses less than one step of sqrt(d / dmax).
+                let want = (e - h).max(0.0);
+                let q_hi = (q + 1.0 / 255.0).min(1.0);
+                assert!(
+                    want <= dmax * q_hi * q_hi + 1e-4,
+                    "{c:?} node {idx}: {decoded} vs {want}"
+                );
+                positive += (decoded > 0.0) as usize;
+            }
+            assert!(positive > 0);
+        }
+    }
+
+    #[test]
+    fn empty_assets_bake_to_the_special_cases() {
+        let g = quantize_density(&[-1.0, -2.0, 0.0]).unwrap();
+        assert_eq!((g.max, g.data), (1.0, vec![0, 0, 0]));
+        let g = quantize_density(&[1.0, 2.0, 0.5, -3.0]).unwrap();
+        assert_eq!((g.max, g.data), (2.0, vec![127, 255, 63, 0]));
+        assert!(quantize_density(&[f32::NAN]).is_err());
+        // Nothing occupied: distance_max 0, all zero.
+        let (asset, model) = sphere(Conventions::default());
+        let mut empty = asset.density.clone();
+        empty.data.iter_mut().for_each(|q| *q = 0);
+        let d = distance_grid(&model, &empty, asset.sigma_threshold, [4, 4, 4]);
+        assert_eq!(d.max, 0.0);
+        assert!(d.data.iter().all(|&q| q == 0));
+    }
+
+    #[test]
+    fn shapes_are_overridable_and_bad_ones_rejected() {
+        let spec = SynthSpec::new(SynthKind::Random, false);
+        let (asset, _) = crate::synth::build_unbaked(&spec).unwrap();
+        let cpu = Cpu::new();
+        let mut calls = 0;
+        let opts = BakeOptions {
+            density_shape: Some([10, 11, 12]),
+            distance_shape: Some([3, 4, 5]),
+        };
+        let (out, report) =
+            bake(&cpu, &asset, &spec.conventions, &opts, &mut |_| calls += 1).unwrap();
+        assert_eq!(out.density.shape, [10, 11, 12]);
+        assert_eq!(out.density.data.len(), 1320);
+        assert_eq!(out.distance.shape, [3, 4, 5]);
+        assert_eq!(report.density_shape, [10, 11, 12]);
+        assert!(calls >= 3);
+        assert_eq!(out.hash_grid, asset.hash_grid);
+        assert_eq!(out.spatial_mlp, asset.spatial_mlp);
+        assert_eq!(out.optional, asset.optional);
+        let bad = BakeOptions {
+            density_shape: Some([0, 4, 4]),
+            distance_shape: None,
+        };
+        assert!(bake(&cpu, &asset, &spec.conventions, &bad, &mut |_| {}).is_err());
+    }
+}

@@ -226,3 +226,99 @@ pub fn calibrate<B: Backend>(
         decisive,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{SynthKind, SynthSpec};
+    use nerf_asset::cpu::Cpu;
+
+    #[test]
+    fn calibration_recovers_the_baking_conventions() {
+        let cpu = Cpu::new();
+        let d = Conventions::default();
+        let combos = [
+            d,
+            Conventions {
+                grid_mode: GridMode::Tcnn,
+                weight_layout: WeightLayout::ImporterTransposed,
+                ..d
+            },
+            Conventions {
+                warp: Warp::Bbox,
+                grid_order: GridOrder::F,
+                ..d
+            },
+            Conventions {
+                grid_mode: GridMode::Tcnn,
+                grid_align: GridAlign::Cell,
+                grid_order: GridOrder::F,
+                ..d
+            },
+            Conventions {
+                weight_layout: WeightLayout::ImporterTransposed,
+                warp: Warp::Bbox,
+                grid_align: GridAlign::Cell,
+                ..d
+            },
+        ];
+        for (n, c) in combos.into_iter().enumerate() {
+            let spec = SynthSpec::new(SynthKind::Random, false)
+                .with_seed(20 + n as u64)
+                .with_conventions(c);
+            let (asset, _) = crate::synth::synthesize(&cpu, &spec, &mut |_| {}).unwrap();
+            let cal = calibrate(&cpu, &asset, &d, &CalibrateOptions::default()).unwrap();
+            let table: Vec<String> = cal
+                .rows
+                .iter()
+                .take(4)
+                .map(|r| {
+                    format!(
+                        "{} {:.2} {:.2}",
+                        r.label, r.report.positive.mean, r.report.positive.p99
+                    )
+                })
+                .collect();
+            assert_eq!(cal.winner, c, "baked under {c:?}: {table:#?}");
+            assert_eq!(
+                cal.equivalent_winners,
+                vec![Combination::of(&c)],
+                "{table:#?}"
+            );
+            assert!(cal.rows[0].report.positive.mean < 1.0, "{table:#?}");
+            assert!(cal.runner_up_mean.unwrap() > 3.0, "{table:#?}");
+            assert!(cal.decisive);
+            assert_eq!(cal.rows.len(), 32);
+            assert_eq!(
+                Conventions::from_json(&cal.winner.to_json_pretty()).unwrap(),
+                c
+            );
+        }
+    }
+
+    #[test]
+    fn symmetric_assets_report_equivalent_winners() {
+        // The analytic sphere sits in bbox = [-warp_bound, warp_bound]^3 and is symmetric
+        // under x <-> z: warp and grid order cannot be told apart.
+        let cpu = Cpu::new();
+        let spec = SynthSpec::new(
+            SynthKind::Analytic(crate::synth::AnalyticKind::Sphere),
+            false,
+        );
+        let (asset, _) = crate::synth::synthesize(&cpu, &spec, &mut |_| {}).unwrap();
+        let cal = calibrate(
+            &cpu,
+            &asset,
+            &Conventions::default(),
+            &CalibrateOptions::default(),
+        )
+        .unwrap();
+        assert!(cal.rows[0].report.positive.mean < 1.0);
+        let w = &cal.equivalent_winners;
+        assert!(
+            w.contains(&Combination::of(&Conventions::default())),
+            "{w:?}"
+        );
+        assert!(w.len() >= 4, "warp x order should be equivalent: {w:?}");
+    }
+}

@@ -175,3 +175,51 @@ pub fn check_density<B: Backend>(
         &node_errors(&asset.density, &zero, &s_zero),
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{AnalyticKind, SynthKind, SynthSpec};
+    use nerf_asset::cpu::Cpu;
+
+    #[test]
+    fn baked_assets_are_consistent_and_corrupted_ones_not() {
+        let cpu = Cpu::new();
+        for kind in [
+            SynthKind::Random,
+            SynthKind::Analytic(AnalyticKind::TwoSpheres),
+        ] {
+            let spec = SynthSpec::new(kind, false).with_seed(11);
+            let (asset, _) = crate::synth::synthesize(&cpu, &spec, &mut |_| {}).unwrap();
+            let r =
+                check_density(&cpu, &asset, &spec.conventions, &CheckOptions::default()).unwrap();
+            assert!(r.consistent, "{kind}: {r:?}");
+            assert!(r.positive.samples > 0 && r.zero.samples > 0);
+            // Truncation: about half a step on q > 0 nodes.
+            assert!(r.positive.mean > 0.2 && r.positive.mean < 0.8, "{r:?}");
+            // Corrupt: reverse the grid (a wrong storage order in effect).
+            let mut bad = asset.clone();
+            bad.density.data.reverse();
+            let r = check_density(&cpu, &bad, &spec.conventions, &CheckOptions::default()).unwrap();
+            assert!(!r.consistent, "{kind} reversed: {r:?}");
+        }
+    }
+
+    #[test]
+    fn stats_and_sampling() {
+        let s = ErrorStats::of(&(0..100).map(|v| v as f64 / 10.0).collect::<Vec<_>>());
+        assert_eq!((s.samples, s.max, s.p99), (100, 9.9, 9.8));
+        assert!((s.below_one - 0.1).abs() < 1e-12);
+        let grid = Grid {
+            shape: [4, 4, 4],
+            data: (0..64).map(|i| (i % 3) as u8).collect(),
+            max: 1.0,
+        };
+        let (p, z) = sample_nodes(&grid, 10, 1);
+        assert_eq!((p.len(), z.len()), (10, 10));
+        assert!(p.iter().all(|&i| grid.data[i] > 0) && z.iter().all(|&i| grid.data[i] == 0));
+        assert_eq!(sample_nodes(&grid, 10, 1), (p, z));
+        let (p, z) = sample_nodes(&grid, 1000, 1);
+        assert_eq!((p.len(), z.len()), (42, 22));
+    }
+}

@@ -354,10 +354,12 @@ fn try_level(
                 match e {
                     None => *e = Some(val),
                     Some(old) if *old == val => shared += 1,
-                    Some(_) => return Err(format!(
+                    Some(_) => {
+                        return Err(format!(
                         "vertex {v} collides with a vertex of a different value at resolution {}",
                         g.res
-                    )),
+                    ))
+                    }
                 }
             }
         }
