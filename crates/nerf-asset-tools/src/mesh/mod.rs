@@ -1,0 +1,57 @@
+//! Coarse meshes: export of the stored `mesh_verts`/`mesh_faces` (OBJ, PLY, GLB) and
+//! reconstruction of a mesh from the density field (SEMANTICS.md sections 2, 8 and 12).
+//!
+//! What it is for: the `nerf-asset mesh` and `nerf-asset reconstruct` commands and their
+//! tests. What it is not: it does not read or validate files (the format crate does), and it
+//! evaluates the model only through [`nerf_asset_core::Backend`], so it runs on any backend.
+//!
+//! Pieces: [`tri::TriMesh`] (the working f32 mesh, f16/i32 conversion, welding),
+//! [`reconstruct`] (sampling + surface nets), [`simplify`] (meshoptimizer),
+//! [`export`] (OBJ / PLY / GLB writers), [`topology`] (edge/component/Euler checks) and
+//! [`frame`] (Z-up asset frame vs Y-up).
+
+pub mod export;
+pub mod frame;
+pub mod reconstruct;
+pub mod simplify;
+pub mod topology;
+pub mod tri;
+
+#[cfg(test)]
+mod tests;
+
+pub use export::{export_glb, export_obj, export_path, export_ply, MeshFormat};
+pub use frame::{asset_to_gltf, Up};
+pub use reconstruct::{
+    reconstruct, reconstruct_field, Progress, ReconstructOptions, Stage, MAX_RESOLUTION,
+};
+pub use topology::{topology, Topology};
+pub use tri::TriMesh;
+
+use thiserror::Error;
+
+/// Errors of mesh export and reconstruction.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum MeshError {
+    #[error("malformed mesh: {0}")]
+    Malformed(String),
+    #[error("mesh too large: {0}")]
+    TooLarge(String),
+    #[error("the asset has no mesh (mesh_verts/mesh_faces absent or empty)")]
+    NoMesh,
+    #[error("invalid option: {0}")]
+    Option(String),
+    #[error("backend failure while sampling the field: {0}")]
+    Backend(String),
+    #[error("simplification failed: {0}")]
+    Simplify(String),
+    #[error("cannot build the glTF document: {0}")]
+    Gltf(String),
+    #[error("cannot write {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}

@@ -1,0 +1,326 @@
+//! Mesh module tests: reconstruction of an analytic sphere (accuracy, topology), simplification,
+//! and OBJ / PLY / GLB exports read back by independent readers and the Khronos validator.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use glam::Vec3;
+use serde_json::{json, Value};
+
+use super::*;
+
+const RADIUS: f32 = 0.5;
+
+/// Reconstructs the analytic sphere `0.5 - |p|` over [-1, 1]^3 at resolution `n`.
+fn analytic_sphere(n: usize, target_faces: Option<usize>) -> TriMesh {
+    let options = ReconstructOptions {
+        resolution: n,
+        target_faces,
+        // Small batches, so several backend calls fill the volume.
+        batch_points: 5000,
+    };
+    let mut last = None;
+    let mesh = reconstruct_field(
+        Vec3::splat(-1.0),
+        Vec3::splat(1.0),
+        &options,
+        |pts: &[Vec3]| Ok(pts.iter().map(|p| RADIUS - p.length()).collect()),
+        &mut |p| last = Some(p),
+    )
+    .unwrap();
+    let last = last.expect("progress was reported");
+    assert_eq!(last.done, last.total);
+    mesh
+}
+
+fn assert_closed_sphere(mesh: &TriMesh, what: &str) {
+    let t = topology(mesh);
+    assert!(t.is_closed_manifold(), "{what}: {t:?}");
+    assert_eq!(t.components, 1, "{what}: {t:?}");
+    assert_eq!(t.euler, 2, "{what}: {t:?}");
+    assert_eq!(t.vertices, mesh.vertex_count(), "{what}: unused vertices");
+    // Counter-clockwise from outside: positive volume, close to 4/3 pi r^3.
+    let v = mesh.signed_volume();
+    let exact = 4.0 / 3.0 * std::f64::consts::PI * f64::from(RADIUS).powi(3);
+    assert!(
+        (v - exact).abs() < 0.05 * exact,
+        "{what}: volume {v} vs {exact}"
+    );
+}
+
+#[test]
+fn analytic_sphere_is_accurate_and_closed() {
+    let n = 48;
+    let cell = 2.0 / (n - 1) as f32;
+    let mesh = analytic_sphere(n, None);
+    assert!(mesh.face_count() > 1000);
+    let worst = mesh
+        .positions
+        .iter()
+        .map(|p| (Vec3::from_array(*p).length() - RADIUS).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst <= cell, "vertex {worst} from the sphere, cell {cell}");
+    assert_closed_sphere(&mesh, "sphere");
+    // Stored as f16 already: converting to the stored form and back changes nothing.
+    let stored = mesh.to_stored().unwrap();
+    assert_eq!(TriMesh::from_stored(&stored).unwrap(), mesh);
+}
+
+#[test]
+fn surface_at_the_bbox_is_closed() {
+    // A sphere larger than the bbox: the cut faces must be closed by the padding layer.
+    let options = ReconstructOptions {
+        resolution: 20,
+        ..Default::default()
+    };
+    let mesh = reconstruct_field(
+        Vec3::splat(-0.5),
+        Vec3::splat(0.5),
+        &options,
+        |pts: &[Vec3]| Ok(pts.iter().map(|p| 0.7 - p.length()).collect()),
+        &mut |_| {},
+    )
+    .unwrap();
+    let t = topology(&mesh);
+    assert!(t.is_closed_manifold(), "{t:?}");
+    assert_eq!((t.components, t.euler), (1, 2), "{t:?}");
+    let (lo, hi) = mesh.bounds().unwrap();
+    assert_eq!((lo, hi), ([-0.5; 3], [0.5; 3]));
+}
+
+#[test]
+fn empty_field_and_bad_options() {
+    let none = reconstruct_field(
+        Vec3::splat(-1.0),
+        Vec3::splat(1.0),
+        &ReconstructOptions {
+            resolution: 8,
+            ..Default::default()
+        },
+        |pts: &[Vec3]| Ok(vec![-1.0; pts.len()]),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(none.face_count(), 0);
+    for resolution in [1, MAX_RESOLUTION + 1] {
+        let e = reconstruct_field(
+            Vec3::splat(-1.0),
+            Vec3::splat(1.0),
+            &ReconstructOptions {
+                resolution,
+                ..Default::default()
+            },
+            |pts: &[Vec3]| Ok(vec![1.0; pts.len()]),
+            &mut |_| {},
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("resolution"), "{e}");
+    }
+    let e = reconstruct_field(
+        Vec3::splat(1.0),
+        Vec3::splat(-1.0),
+        &ReconstructOptions::default(),
+        |pts: &[Vec3]| Ok(vec![1.0; pts.len()]),
+        &mut |_| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("bbox"), "{e}");
+}
+
+#[test]
+fn simplified_sphere_stays_closed() {
+    let full = analytic_sphere(48, None);
+    let target = 1000;
+    let mesh = analytic_sphere(48, Some(target));
+    assert!(
+        full.face_count() > 3 * target,
+        "{} faces",
+        full.face_count()
+    );
+    let faces = mesh.face_count();
+    assert!(target / 2 <= faces && faces <= target, "{faces} faces");
+    assert_closed_sphere(&mesh, "simplified sphere");
+}
+
+fn sample_mesh() -> TriMesh {
+    analytic_sphere(12, None)
+}
+
+#[test]
+fn obj_reads_back_with_tobj() {
+    let mesh = sample_mesh();
+    for up in [Up::Z, Up::Y] {
+        let mut bytes = Vec::new();
+        export_obj(&mesh, up, &mut bytes).unwrap();
+        let (models, _) =
+            tobj::load_obj_buf(&mut bytes.as_slice(), &tobj::LoadOptions::default(), |_| {
+                Ok(Default::default())
+            })
+            .unwrap();
+        assert_eq!(models.len(), 1);
+        let m = &models[0].mesh;
+        assert_eq!(m.positions.len(), mesh.vertex_count() * 3);
+        assert_eq!(m.indices.len(), mesh.face_count() * 3);
+        for (i, p) in mesh.positions.iter().enumerate() {
+            assert_eq!(&m.positions[i * 3..i * 3 + 3], &up.apply(*p)[..]);
+        }
+        let faces: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
+        assert_eq!(m.indices, faces);
+    }
+}
+
+#[test]
+fn ply_reads_back_with_ply_rs() {
+    use ply_rs::ply::Property;
+    let mesh = sample_mesh();
+    for up in [Up::Z, Up::Y] {
+        let mut bytes = Vec::new();
+        export_ply(&mesh, up, &mut bytes).unwrap();
+        let ply = ply_rs::parser::Parser::<ply_rs::ply::DefaultElement>::new()
+            .read_ply(&mut bytes.as_slice())
+            .unwrap();
+        let verts = &ply.payload["vertex"];
+        let faces = &ply.payload["face"];
+        assert_eq!(verts.len(), mesh.vertex_count());
+        assert_eq!(faces.len(), mesh.face_count());
+        let get = |e: &ply_rs::ply::DefaultElement, k: &str| match e[k] {
+            Property::Float(v) => v,
+            ref other => panic!("{k}: {other:?}"),
+        };
+        for (v, p) in verts.iter().zip(&mesh.positions) {
+            assert_eq!([get(v, "x"), get(v, "y"), get(v, "z")], up.apply(*p));
+        }
+        for (f, t) in faces.iter().zip(&mesh.faces) {
+            match &f["vertex_indices"] {
+                Property::ListInt(l) => assert_eq!(l, &t.map(|i| i as i32).to_vec()),
+                other => panic!("vertex_indices: {other:?}"),
+            }
+        }
+    }
+}
+
+/// A minimal document with one neural node away from the origin (the transform must survive).
+fn neural_document() -> Value {
+    json!({
+        "asset": {"version": "2.0", "generator": "nerf-asset mesh tests"},
+        "extensionsUsed": ["ADOBE_nerf_asset"],
+        "extensionsRequired": ["ADOBE_nerf_asset"],
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{
+            "name": "neural",
+            "translation": [1.0, 2.0, 3.0],
+            "extensions": {"ADOBE_nerf_asset": {"sigma_threshold": 2.5}}
+        }]
+    })
+}
+
+/// Reads a GLB with the `gltf` crate: (node translation, node extension, positions, indices).
+fn read_glb(bytes: &[u8]) -> ([f32; 3], Value, Vec<[f32; 3]>, Vec<u32>) {
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes).unwrap();
+    let node = gltf.nodes().next().unwrap();
+    let ext = node
+        .extension_value("ADOBE_nerf_asset")
+        .cloned()
+        .expect("the neural extension is kept on the node");
+    let (t, _, _) = node.transform().decomposed();
+    let mesh = node.mesh().expect("the node has the mesh");
+    let prim = mesh.primitives().next().unwrap();
+    assert_eq!(prim.mode(), gltf::mesh::Mode::Triangles);
+    let blob = gltf.blob.as_deref();
+    let reader = prim.reader(|b| match b.source() {
+        gltf::buffer::Source::Bin => blob,
+        gltf::buffer::Source::Uri(_) => None,
+    });
+    let pos = reader.read_positions().unwrap().collect();
+    let idx = reader.read_indices().unwrap().into_u32().collect();
+    (t, ext, pos, idx)
+}
+
+#[test]
+fn glb_lines_up_with_the_neural_node() {
+    let mesh = sample_mesh();
+    let doc = neural_document();
+    let bytes = export_glb(&doc, 0, &mesh).unwrap();
+    let (t, ext, pos, idx) = read_glb(&bytes);
+    assert_eq!(t, [1.0, 2.0, 3.0]);
+    assert_eq!(ext, json!({"sigma_threshold": 2.5}));
+    assert_eq!(pos.len(), mesh.vertex_count());
+    assert_eq!(idx.len(), mesh.face_count() * 3);
+    for (g, p) in pos.iter().zip(&mesh.positions) {
+        assert_eq!(*g, asset_to_gltf(*p));
+    }
+    let faces: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
+    assert_eq!(idx, faces);
+    // Refused: an unknown node, an empty mesh.
+    assert!(export_glb(&doc, 1, &mesh).is_err());
+    assert!(export_glb(&doc, 0, &TriMesh::default()).is_err());
+    validate_glb(&bytes, "sphere-mesh");
+}
+
+#[test]
+fn glb_moves_existing_uri_buffers_up() {
+    let mesh = sample_mesh();
+    let mut doc = neural_document();
+    // An unrelated data-URI buffer with a view: the BIN buffer must become index 0.
+    doc["buffers"] =
+        json!([{"byteLength": 4, "uri": "data:application/octet-stream;base64,AAAAAA=="}]);
+    doc["bufferViews"] = json!([{"buffer": 0, "byteLength": 4}]);
+    let bytes = export_glb(&doc, 0, &mesh).unwrap();
+    let gltf = gltf::Gltf::from_slice_without_validation(&bytes).unwrap();
+    let views: Vec<usize> = gltf.views().map(|v| v.buffer().index()).collect();
+    assert_eq!(views, vec![1, 0, 0]);
+    let (_, _, pos, _) = read_glb(&bytes);
+    assert_eq!(pos.len(), mesh.vertex_count());
+}
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Runs the Khronos glTF-Validator on `bytes` and asserts 0 errors. Runner: the script in
+/// `$NERF_ASSET_GLTF_VALIDATOR`, else tools/gltf-validate.mjs when target/tools holds the npm
+/// package; otherwise one loud SKIP line (a failure under `NERF_ASSET_REQUIRE_VALIDATOR=1`).
+pub(crate) fn validate_glb(bytes: &[u8], case: &str) {
+    let root = repo_root();
+    let runner = match std::env::var_os("NERF_ASSET_GLTF_VALIDATOR") {
+        Some(r) => PathBuf::from(r),
+        None => {
+            let module = std::env::var_os("CARGO_TARGET_DIR")
+                .map(PathBuf::from)
+                .unwrap_or_else(|| root.join("target"))
+                .join("tools/node_modules/gltf-validator");
+            if module.exists() {
+                root.join("tools/gltf-validate.mjs")
+            } else if std::env::var("NERF_ASSET_REQUIRE_VALIDATOR").as_deref() == Ok("1") {
+                panic!("NERF_ASSET_REQUIRE_VALIDATOR=1 but no validator: set NERF_ASSET_GLTF_VALIDATOR or run `npm install --prefix target/tools gltf-validator`");
+            } else {
+                eprintln!("SKIP glTF-Validator for {case}: not installed (npm install --prefix target/tools gltf-validator)");
+                return;
+            }
+        }
+    };
+    let dir = root.join("target/mesh-tests");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join(format!("{case}.glb"));
+    std::fs::write(&file, bytes).unwrap();
+    let is_js = runner
+        .extension()
+        .is_some_and(|e| e == "mjs" || e == "js" || e == "cjs");
+    let output = if is_js {
+        Command::new("node").arg(&runner).arg(&file).output()
+    } else {
+        Command::new(&runner).arg(&file).output()
+    }
+    .unwrap_or_else(|e| panic!("cannot run the validator {}: {e}", runner.display()));
+    let report = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "glTF-Validator on {}: {}\n{report}\n{}",
+        file.display(),
+        output.status,
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let parsed: Value = serde_json::from_str(&report).expect("validator report is JSON");
+    assert_eq!(parsed["issues"]["numErrors"], 0, "{report}");
+}
