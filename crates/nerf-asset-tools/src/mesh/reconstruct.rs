@@ -4,7 +4,8 @@
 //! the bbox (`bbox_min + (i, j, k) / (N - 1) * extent`, the `grid_align: node` positions),
 //! through [`Backend::spatial`] in batches of whole z-slabs, so every backend can do it. A
 //! point is occupied when `exp(min(s0, 15)) > sigma_threshold`, i.e. `min(s0, 15) > tau` with
-//! `tau = ln(sigma_threshold)`; the isosurface of `min(s0, 15) - tau` at 0 is extracted.
+//! `tau = ln(sigma_threshold)`; the zero set of `s0 - tau` is extracted (of `min(s0, 15) - tau`
+//! when `tau >= 15`: the same occupancy, and the unclamped value interpolates better).
 //!
 //! Extraction uses Naive Surface Nets from the `fast-surface-nets` crate: it is maintained,
 //! fast (tens of millions of triangles per second), has no dependencies beyond glam/ndshape,
@@ -104,9 +105,15 @@ pub fn reconstruct<B: Backend>(
                 pts.len()
             )));
         }
-        Ok(s.chunks_exact(stride)
-            .map(|o| o[0].min(S0_CLAMP) - tau)
-            .collect())
+        // min(s0, 15) > tau and s0 > tau agree whenever tau < 15; the unclamped s0 is the
+        // better interpolant (the clamp flattens the field just inside the surface).
+        Ok(if tau < S0_CLAMP {
+            s.chunks_exact(stride).map(|o| o[0] - tau).collect()
+        } else {
+            s.chunks_exact(stride)
+                .map(|o| o[0].min(S0_CLAMP) - tau)
+                .collect()
+        })
     };
     reconstruct_field(model.bbox_min, model.bbox_max, options, field, progress)
 }
