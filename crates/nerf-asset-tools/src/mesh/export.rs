@@ -1,4 +1,5 @@
-//! Writers for the coarse mesh: Wavefront OBJ (text), PLY (binary little-endian) and GLB.
+//! Writers for the coarse mesh: Wavefront OBJ (text), PLY (binary little-endian), GLB and
+//! glTF.
 //!
 //! OBJ and PLY keep the asset frame (Z-up) unless [`Up::Y`] is asked for. GLB always follows
 //! SEMANTICS.md section 2 so that the mesh lines up with the neural asset: the positions are
@@ -8,9 +9,10 @@
 //! puts the neural asset's content.
 //!
 //! The GLB is built from the glTF JSON the format crate writes (the extension and its data
-//! URIs untouched): the buffer view, accessor and mesh objects are `gltf-json` types,
-//! serialized and appended to that JSON, the geometry goes into the GLB BIN chunk as buffer
-//! 0 and the container is written by `gltf::binary::Glb`.
+//! URIs untouched; the format crate's writer has no API for foreign buffers): the buffer
+//! view, accessor and mesh objects are `gltf-json` types, serialized and appended to that
+//! JSON, the geometry goes into the GLB BIN chunk as buffer 0 (a data URI in a `.gltf`) and
+//! the container is written by `gltf::binary::Glb`.
 
 use std::io::{self, Write};
 use std::path::Path;
@@ -29,10 +31,12 @@ pub enum MeshFormat {
     Obj,
     Ply,
     Glb,
+    Gltf,
 }
 
 impl MeshFormat {
-    /// `.obj`, `.ply` or `.glb` (case-insensitive); anything else is an error naming the path.
+    /// `.obj`, `.ply`, `.glb` or `.gltf` (case-insensitive); anything else is an error naming
+    /// the path.
     pub fn from_path(path: &Path) -> Result<MeshFormat, MeshError> {
         let ext = path
             .extension()
@@ -42,8 +46,9 @@ impl MeshFormat {
             Some("obj") => Ok(MeshFormat::Obj),
             Some("ply") => Ok(MeshFormat::Ply),
             Some("glb") => Ok(MeshFormat::Glb),
+            Some("gltf") => Ok(MeshFormat::Gltf),
             _ => Err(MeshError::Option(format!(
-                "{}: unknown mesh format, expected .obj, .ply or .glb",
+                "{}: unknown output format, expected .obj, .ply, .glb or .gltf",
                 path.display()
             ))),
         }
@@ -106,34 +111,71 @@ fn frame_comment(up: Up) -> &'static str {
 }
 
 /// Returns GLB bytes of the glTF document `root` (JSON as the format crate writes it) with
-/// `mesh` attached as a mesh primitive to `nodes[node]`, the node carrying the neural asset.
-///
-/// The new buffer is the GLB BIN chunk, so it must be `buffers[0]`: buffers the document
-/// already has (with URIs) move up one index. A document that already relies on a BIN chunk
-/// cannot be merged (its bytes are not in `root`) and is an error, as is an existing mesh on
-/// that node.
+/// `mesh` attached as a mesh primitive to `nodes[node]`, the node carrying the neural asset;
+/// the geometry is the BIN chunk.
 pub fn export_glb(root: &Value, node: usize, mesh: &TriMesh) -> Result<Vec<u8>, MeshError> {
+    let (root, bin) = attach_mesh(root, node, mesh)?;
+    let json_bytes = serde_json::to_vec(&root).map_err(|e| MeshError::Gltf(e.to_string()))?;
+    if json_bytes.len() + bin.len() + 64 > u32::MAX as usize {
+        return Err(MeshError::TooLarge(
+            "the document is too large for glb (at most 4 GiB)".into(),
+        ));
+    }
+    let glb = gltf::binary::Glb {
+        header: gltf::binary::Header {
+            magic: *b"glTF",
+            version: 2,
+            // Computed by `to_vec`.
+            length: 0,
+        },
+        json: json_bytes.into(),
+        bin: Some(bin.into()),
+    };
+    glb.to_vec().map_err(|e| MeshError::Gltf(e.to_string()))
+}
+
+/// As [`export_glb`], as `.gltf` JSON bytes: the geometry buffer is embedded as a base64 data
+/// URI (the prefix SEMANTICS.md section 1 uses).
+pub fn export_gltf(root: &Value, node: usize, mesh: &TriMesh) -> Result<Vec<u8>, MeshError> {
+    use base64::Engine as _;
+    let (mut root, bin) = attach_mesh(root, node, mesh)?;
+    root["buffers"][0]["uri"] = Value::String(format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&bin)
+    ));
+    serde_json::to_vec(&root).map_err(|e| MeshError::Gltf(e.to_string()))
+}
+
+/// Appends buffer 0 (the geometry), two buffer views, two accessors and a mesh to `root` and
+/// points `nodes[node].mesh` at it. Returns the new JSON and the buffer's bytes.
+///
+/// The new buffer must be `buffers[0]` (the GLB BIN chunk is buffer 0): buffers the document
+/// already has (with URIs) move up one index. A document that relies on a BIN chunk it does
+/// not carry (a buffer without URI) cannot be merged and is an error. A mesh already on the
+/// node is replaced (the old one stays in `meshes`, unused).
+fn attach_mesh(root: &Value, node: usize, mesh: &TriMesh) -> Result<(Value, Vec<u8>), MeshError> {
     let err = |m: String| MeshError::Gltf(m);
+    if mesh.face_count() == 0 {
+        return Err(MeshError::NoMesh);
+    }
     let mut root = root.clone();
     let obj = root
         .as_object_mut()
         .ok_or_else(|| err("the document root is not a JSON object".into()))?;
-    let node_count = obj
-        .get("nodes")
-        .and_then(Value::as_array)
-        .map_or(0, Vec::len);
-    if node >= node_count {
-        return Err(err(format!(
-            "nodes[{node}]: no such node (the document has {node_count})"
-        )));
+    for key in ["nodes", "buffers", "bufferViews", "accessors", "meshes"] {
+        match obj.get(key) {
+            None => {
+                obj.insert(key.into(), Value::Array(Vec::new()));
+            }
+            Some(v) if !v.is_array() => return Err(err(format!("{key}: not an array"))),
+            Some(_) => {}
+        }
     }
-    if obj["nodes"][node].get("mesh").is_some() {
+    let node_count = obj["nodes"].as_array().map_or(0, Vec::len);
+    if node >= node_count || !obj["nodes"][node].is_object() {
         return Err(err(format!(
-            "nodes[{node}].mesh: the node already has a mesh"
+            "nodes[{node}]: no such node object (the document has {node_count} nodes)"
         )));
-    }
-    if mesh.face_count() == 0 {
-        return Err(MeshError::NoMesh);
     }
 
     // Geometry: f32 positions in glTF's frame, then u32 indices (both 4-aligned).
@@ -153,45 +195,27 @@ pub fn export_glb(root: &Value, node: usize, mesh: &TriMesh) -> Result<Vec<u8>, 
     let indices_len = bin.len() - positions_len;
     let (min, max) = bounds(&positions);
 
-    let push = |obj: &mut serde_json::Map<String, Value>, key: &str, v: Value| -> usize {
-        let arr = obj
-            .entry(key)
-            .or_insert_with(|| Value::Array(Vec::new()))
-            .as_array_mut()
-            .expect("checked to be an array below");
-        arr.push(v);
-        arr.len() - 1
-    };
-    for key in ["buffers", "bufferViews", "accessors", "meshes"] {
-        if obj.get(key).is_some_and(|v| !v.is_array()) {
-            return Err(err(format!("{key}: not an array")));
-        }
-    }
-
-    // Make room for the BIN buffer at index 0.
-    let buffers = obj
-        .entry("buffers")
-        .or_insert_with(|| Value::Array(Vec::new()))
-        .as_array_mut()
-        .expect("checked above");
+    // Make room for the geometry buffer at index 0.
+    let buffers = obj["buffers"].as_array_mut().expect("made an array above");
     if buffers.iter().any(|b| b.get("uri").is_none()) {
         return Err(err(
-            "buffers: the document already uses a GLB binary chunk, which cannot be merged".into(),
+            "buffers: the document refers to a GLB binary chunk it does not carry".into(),
         ));
     }
-    let bin_buffer = json::Buffer {
+    let geometry = json::Buffer {
         byte_length: USize64::from(bin.len()),
         name: Some("coarse mesh".into()),
         uri: None,
         extensions: None,
         extras: Default::default(),
     };
-    buffers.insert(0, to_value(&bin_buffer)?);
-    if let Some(views) = obj.get_mut("bufferViews").and_then(Value::as_array_mut) {
-        for v in views {
-            if let Some(b) = v.get("buffer").and_then(Value::as_u64) {
-                v["buffer"] = Value::from(b + 1);
-            }
+    buffers.insert(0, to_value(&geometry)?);
+    for v in obj["bufferViews"]
+        .as_array_mut()
+        .expect("made an array above")
+    {
+        if let Some(b) = v.get("buffer").and_then(Value::as_u64) {
+            v["buffer"] = Value::from(b + 1);
         }
     }
 
@@ -287,19 +311,18 @@ pub fn export_glb(root: &Value, node: usize, mesh: &TriMesh) -> Result<Vec<u8>, 
     };
     let mesh_index = push(obj, "meshes", to_value(&gmesh)?);
     obj["nodes"][node]["mesh"] = Value::from(mesh_index);
+    Ok((root, bin))
+}
 
-    let json_bytes = serde_json::to_vec(&root).map_err(|e| err(e.to_string()))?;
-    let glb = gltf::binary::Glb {
-        header: gltf::binary::Header {
-            magic: *b"glTF",
-            version: 2,
-            // Computed by `to_vec`.
-            length: 0,
-        },
-        json: json_bytes.into(),
-        bin: Some(bin.into()),
-    };
-    glb.to_vec().map_err(|e| err(e.to_string()))
+/// Appends `v` to the array `obj[key]` (made an array by the caller) and returns its index.
+fn push(obj: &mut serde_json::Map<String, Value>, key: &str, v: Value) -> usize {
+    match obj.get_mut(key) {
+        Some(Value::Array(a)) => {
+            a.push(v);
+            a.len() - 1
+        }
+        _ => unreachable!("{key} was made an array before"),
+    }
 }
 
 fn to_value<T: serde::Serialize>(v: &T) -> Result<Value, MeshError> {
@@ -329,8 +352,8 @@ pub fn export_path(mesh: &TriMesh, up: Up, path: &Path) -> Result<(), MeshError>
     match format {
         MeshFormat::Obj => export_obj(mesh, up, &mut file).map_err(io_err),
         MeshFormat::Ply => export_ply(mesh, up, &mut file).map_err(io_err),
-        MeshFormat::Glb => Err(MeshError::Option(format!(
-            "{}: a .glb export needs the document (export_glb)",
+        MeshFormat::Glb | MeshFormat::Gltf => Err(MeshError::Option(format!(
+            "{}: a glTF export needs the document (export_glb, export_gltf)",
             path.display()
         ))),
     }

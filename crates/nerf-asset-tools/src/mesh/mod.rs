@@ -7,11 +7,12 @@
 //!
 //! Pieces: [`tri::TriMesh`] (the working f32 mesh, f16/i32 conversion, welding),
 //! [`reconstruct`] (sampling + surface nets), [`simplify`] (meshoptimizer),
-//! [`export`] (OBJ / PLY / GLB writers), [`topology`] (edge/component/Euler checks) and
-//! [`frame`] (Z-up asset frame vs Y-up).
+//! [`export`] (OBJ / PLY / GLB / glTF writers), [`topology`] (edge/component/Euler checks),
+//! [`frame`] (Z-up asset frame vs Y-up) and [`ops`] (the two commands on a `Document`).
 
 pub mod export;
 pub mod frame;
+pub mod ops;
 pub mod reconstruct;
 pub mod simplify;
 pub mod topology;
@@ -20,8 +21,9 @@ pub mod tri;
 #[cfg(test)]
 mod tests;
 
-pub use export::{export_glb, export_obj, export_path, export_ply, MeshFormat};
+pub use export::{export_glb, export_gltf, export_obj, export_path, export_ply, MeshFormat};
 pub use frame::{asset_to_gltf, Up};
+pub use ops::{reconstruct_node, store_mesh, stored_mesh, write_output};
 pub use reconstruct::{
     reconstruct, reconstruct_field, Progress, ReconstructOptions, Stage, MAX_RESOLUTION,
 };
@@ -48,6 +50,8 @@ pub enum MeshError {
     Simplify(String),
     #[error("cannot build the glTF document: {0}")]
     Gltf(String),
+    #[error(transparent)]
+    Format(#[from] nerf_asset_format::FormatError),
     #[error("cannot write {path}: {source}")]
     Io {
         path: String,

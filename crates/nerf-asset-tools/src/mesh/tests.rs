@@ -282,6 +282,11 @@ fn repo_root() -> PathBuf {
 /// `$NERF_ASSET_GLTF_VALIDATOR`, else tools/gltf-validate.mjs when target/tools holds the npm
 /// package; otherwise one loud SKIP line (a failure under `NERF_ASSET_REQUIRE_VALIDATOR=1`).
 pub(crate) fn validate_glb(bytes: &[u8], case: &str) {
+    let ext = if bytes.starts_with(b"glTF") {
+        "glb"
+    } else {
+        "gltf"
+    };
     let root = repo_root();
     let runner = match std::env::var_os("NERF_ASSET_GLTF_VALIDATOR") {
         Some(r) => PathBuf::from(r),
@@ -302,7 +307,7 @@ pub(crate) fn validate_glb(bytes: &[u8], case: &str) {
     };
     let dir = root.join("target/mesh-tests");
     std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join(format!("{case}.glb"));
+    let file = dir.join(format!("{case}.{ext}"));
     std::fs::write(&file, bytes).unwrap();
     let is_js = runner
         .extension()
@@ -323,4 +328,119 @@ pub(crate) fn validate_glb(bytes: &[u8], case: &str) {
     );
     let parsed: Value = serde_json::from_str(&report).expect("validator report is JSON");
     assert_eq!(parsed["issues"]["numErrors"], 0, "{report}");
+}
+
+/// A small valid asset (format crate example) carrying the analytic sphere's mesh.
+fn document_with_sphere() -> (nerf_asset_format::Document, TriMesh) {
+    use nerf_asset_format::example::{example_asset, ExampleShape};
+    let asset = example_asset(&ExampleShape::small(), 7, false);
+    let mut doc = nerf_asset_format::Document::from_asset(asset);
+    doc.nodes[0].transform.translation = Some([0.5, -1.0, 2.0]);
+    let mesh = sample_mesh();
+    store_mesh(&mut doc, 0, &mesh).unwrap();
+    (doc, mesh)
+}
+
+#[test]
+fn mesh_fields_round_trip_through_the_format_crate() {
+    let (doc, mesh) = document_with_sphere();
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["asset.gltf", "asset.glb"] {
+        let path = dir.path().join(name);
+        doc.write_path(&path).unwrap();
+        let loaded = nerf_asset_format::Document::from_path(&path, &Default::default()).unwrap();
+        assert_eq!(stored_mesh(&loaded.document, 0).unwrap(), mesh, "{name}");
+        assert_eq!(loaded.document.nodes[0].asset.mesh, doc.nodes[0].asset.mesh);
+    }
+    // An empty mesh removes the fields.
+    let mut empty = doc.clone();
+    store_mesh(&mut empty, 0, &TriMesh::default()).unwrap();
+    assert!(matches!(stored_mesh(&empty, 0), Err(MeshError::NoMesh)));
+    assert!(store_mesh(&mut empty, 1, &mesh).is_err());
+}
+
+#[test]
+fn document_glb_has_both_the_neural_asset_and_the_mesh() {
+    let (doc, mesh) = document_with_sphere();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("with-mesh.glb");
+    assert_eq!(
+        write_output(&doc, 0, &mesh, &out, None).unwrap(),
+        MeshFormat::Glb
+    );
+    let bytes = std::fs::read(&out).unwrap();
+    let (t, ext, pos, idx) = read_glb(&bytes);
+    assert_eq!(t, [0.5, -1.0, 2.0]);
+    assert!(ext.get("hash_grid").is_some() && ext.get("mesh_verts").is_some());
+    assert_eq!(
+        (pos.len(), idx.len()),
+        (mesh.vertex_count(), mesh.face_count() * 3)
+    );
+    for (g, p) in pos.iter().zip(&mesh.positions) {
+        assert_eq!(*g, asset_to_gltf(*p));
+    }
+    // The format crate reads it back (BIN chunk ignored), mesh fields intact.
+    let loaded = nerf_asset_format::Document::from_path(&out, &Default::default()).unwrap();
+    assert_eq!(stored_mesh(&loaded.document, 0).unwrap(), mesh);
+    validate_glb(&bytes, "document-with-mesh");
+    // Exporting again from the GLB (it has a BIN chunk and a mesh on the node) works too.
+    let again = dir.path().join("again.glb");
+    write_output(&loaded.document, 0, &mesh, &again, Some(Up::Y)).unwrap();
+    let bytes = std::fs::read(&again).unwrap();
+    let (_, _, pos2, _) = read_glb(&bytes);
+    assert_eq!(pos2, pos);
+    validate_glb(&bytes, "document-with-mesh-again");
+    // --up z makes no sense for glTF.
+    assert!(write_output(&doc, 0, &mesh, &out, Some(Up::Z)).is_err());
+    assert!(write_output(&doc, 0, &mesh, &dir.path().join("x.stl"), None).is_err());
+}
+
+#[test]
+fn document_gltf_embeds_the_mesh_buffer() {
+    use base64::Engine as _;
+    let (doc, mesh) = document_with_sphere();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("with-mesh.gltf");
+    write_output(&doc, 0, &mesh, &out, None).unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    let gltf = gltf::Gltf::from_slice_without_validation(&bytes).unwrap();
+    let buffers: Vec<Vec<u8>> = gltf
+        .buffers()
+        .map(|b| match b.source() {
+            gltf::buffer::Source::Uri(u) => base64::engine::general_purpose::STANDARD
+                .decode(u.split_once(',').unwrap().1)
+                .unwrap(),
+            gltf::buffer::Source::Bin => panic!("a .gltf has no BIN chunk"),
+        })
+        .collect();
+    let prim = gltf
+        .nodes()
+        .next()
+        .unwrap()
+        .mesh()
+        .unwrap()
+        .primitives()
+        .next()
+        .unwrap();
+    let reader = prim.reader(|b| Some(&buffers[b.index()]));
+    let pos: Vec<[f32; 3]> = reader.read_positions().unwrap().collect();
+    assert_eq!(pos.len(), mesh.vertex_count());
+    assert_eq!(pos[0], asset_to_gltf(mesh.positions[0]));
+    let loaded = nerf_asset_format::Document::from_path(&out, &Default::default()).unwrap();
+    assert_eq!(stored_mesh(&loaded.document, 0).unwrap(), mesh);
+    validate_glb(&bytes, "document-with-mesh-gltf");
+}
+
+#[test]
+fn obj_and_ply_outputs_by_extension() {
+    let (doc, mesh) = document_with_sphere();
+    let dir = tempfile::tempdir().unwrap();
+    for (name, format) in [("m.obj", MeshFormat::Obj), ("m.PLY", MeshFormat::Ply)] {
+        let out = dir.path().join(name);
+        assert_eq!(
+            write_output(&doc, 0, &mesh, &out, Some(Up::Y)).unwrap(),
+            format
+        );
+        assert!(std::fs::metadata(&out).unwrap().len() > 0);
+    }
 }
