@@ -13,6 +13,8 @@ pub mod check_density;
 pub mod edt;
 pub mod error;
 pub mod images;
+pub mod mesh;
+pub mod query_io;
 pub mod synth;
 
 pub use error::ToolsError;
