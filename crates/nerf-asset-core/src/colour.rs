@@ -166,8 +166,8 @@ mod tests {
         // Gamma 1 with a temperature: the scale is k itself.
         let k = white_balance_gain(3000.0);
         let t = Tone::new(0.0, 1.0, 3000.0);
-        for c in 0..3 {
-            assert!((t.scale[c] - k[c]).abs() < 1e-6);
+        for (s, k) in t.scale.iter().zip(k) {
+            assert!((s - k).abs() < 1e-6);
         }
     }
 }

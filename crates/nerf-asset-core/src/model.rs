@@ -142,8 +142,7 @@ impl Model {
             ("density", &asset.density),
             ("distance_grid", &asset.distance),
         ] {
-            if g.shape.iter().any(|&n| n == 0) || g.data.len() != g.shape.iter().product::<usize>()
-            {
+            if g.shape.contains(&0) || g.data.len() != g.shape.iter().product::<usize>() {
                 return Err(CoreError::Shape(format!(
                     "{name}: shape {:?} does not match {} values",
                     g.shape,

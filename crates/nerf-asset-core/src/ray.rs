@@ -39,7 +39,7 @@ pub fn sample_point(o: Vec3, d: Vec3, t: f32, dt: f32) -> Vec3 {
 /// (`s > m + dt` gives `t + (s - m)`), else `None`.
 #[inline]
 pub fn distance_jump(t: f32, s: f32, m: f32, dt: f32) -> Option<f32> {
-    (s > m + dt).then(|| t + (s - m))
+    (s > m + dt).then_some(t + (s - m))
 }
 
 /// Early termination threshold on transmittance (`Tr < 1/255` stops a ray).

@@ -16,8 +16,6 @@ use crate::prepared::{CpuModel, Level};
 
 /// Samples per batch.
 pub(crate) const LANES: usize = 64;
-/// Lanes per inner block of the layer kernel (a multiple of the widest vector).
-const BLOCK: usize = 16;
 
 /// Per-thread scratch for one batch; sized once from the model, reused for every batch.
 pub(crate) struct Batch {
@@ -37,6 +35,9 @@ pub(crate) struct Batch {
     pub v: Vec<f32>,
     /// One direction encoding (`6 * viewdir_pos_freq` values).
     pub dir_scratch: Vec<f32>,
+    /// Corner indices and weights of the level being encoded.
+    idx: Vec<[u32; 8]>,
+    wts: Vec<[f32; 8]>,
 }
 
 impl Batch {
@@ -52,6 +53,8 @@ impl Batch {
             z: vec![0.0; c.vdep[0].n_in * LANES],
             v: vec![0.0; c.vdep_outputs() * LANES],
             dir_scratch: vec![0.0; 6 * c.viewdir_pos_freq],
+            idx: vec![[0; 8]; LANES],
+            wts: vec![[0.0; 8]; LANES],
         }
     }
 
@@ -67,6 +70,21 @@ impl Batch {
 fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
     if FMA {
         a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// `a * b + c` per component, fused when compiled for FMA.
+#[inline(always)]
+fn madd4<const FMA: bool>(a: glam::Vec4, b: glam::Vec4, c: glam::Vec4) -> glam::Vec4 {
+    if FMA {
+        glam::Vec4::new(
+            a.x.mul_add(b.x, c.x),
+            a.y.mul_add(b.y, c.y),
+            a.z.mul_add(b.z, c.z),
+            a.w.mul_add(b.w, c.w),
+        )
     } else {
         a * b + c
     }
@@ -129,47 +147,65 @@ pub(crate) fn corner_weights(w: Vec3) -> [f32; 8] {
 }
 
 /// Encodes lanes `0..batch.n` of `batch.u` into `batch.enc`.
+///
+/// Per level, a first pass computes every lane's 8 corner indices and weights and prefetches
+/// their table entries; the second pass blends. Lookups are the bottleneck (one cache miss
+/// per corner on the fine levels), and separating the passes lets many misses be in flight.
 #[inline(always)]
 pub(crate) fn encode_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
     let core = &m.core;
     let (t, f) = (core.table_size, core.features);
     let mode = core.conventions.grid_mode;
     let n = batch.n;
+    let Batch {
+        u, enc, idx, wts, ..
+    } = batch;
     for (l, &lv) in m.levels.iter().enumerate() {
-        let table = &m.table[l * t * f..(l + 1) * t * f];
+        let table = &core.table[l * t * f..(l + 1) * t * f];
         for s in 0..n {
-            let (c, w) = level_coords(mode, batch.u[s], lv.res);
-            let idx = corner_indices(mode, lv, c, t as u32);
-            let wts = corner_weights(w);
-            if f == 4 {
-                let mut acc = [0.0f32; 4];
+            let (c, w) = level_coords(mode, u[s], lv.res);
+            idx[s] = corner_indices(mode, lv, c, t as u32);
+            wts[s] = corner_weights(w);
+            for &i in &idx[s] {
+                crate::simd::prefetch(table, i as usize * f);
+            }
+        }
+        if f == 4 {
+            // Four features are one SSE vector: 8 vector multiply-adds per lane and level.
+            for s in 0..n {
+                let mut acc = glam::Vec4::ZERO;
                 for b in 0..8 {
-                    let e: &[f32; 4] = table[idx[b] as usize * 4..idx[b] as usize * 4 + 4]
-                        .try_into()
-                        .expect("4 features");
-                    for k in 0..4 {
-                        acc[k] = madd::<FMA>(wts[b], e[k], acc[k]);
-                    }
+                    let i = idx[s][b] as usize * 4;
+                    let e = crate::simd::load4_f16::<FMA>(&table[i..i + 4]);
+                    acc = madd4::<FMA>(glam::Vec4::splat(wts[s][b]), e, acc);
                 }
-                for (k, a) in acc.iter().enumerate() {
-                    batch.enc[(l * 4 + k) * LANES + s] = *a;
+                for (k, a) in acc.to_array().iter().enumerate() {
+                    enc[(l * 4 + k) * LANES + s] = *a;
                 }
-            } else {
+            }
+        } else {
+            for s in 0..n {
                 for k in 0..f {
                     let mut acc = 0.0f32;
                     for b in 0..8 {
-                        acc = madd::<FMA>(wts[b], table[idx[b] as usize * f + k], acc);
+                        acc =
+                            madd::<FMA>(wts[s][b], table[idx[s][b] as usize * f + k].to_f32(), acc);
                     }
-                    batch.enc[(l * f + k) * LANES + s] = acc;
+                    enc[(l * f + k) * LANES + s] = acc;
                 }
             }
         }
     }
 }
 
-/// One dense layer over the first `nblk` blocks of lanes: `out = act(b + sum_i in[i] W[i])`.
+/// One dense layer over the first `nblk` blocks of `W` lanes:
+/// `out = act(b + sum_i in[i] W[i])`, accumulated in input order per lane.
+///
+/// One output row of `W` lanes at a time keeps `W / vector width` independent accumulator
+/// registers (8 with `W = 64` on AVX2, `W = 32` on SSE2), enough to hide FMA latency, and
+/// the input rows stream from L1.
 #[inline(always)]
-fn layer_generic<const FMA: bool>(
+fn layer_generic<const FMA: bool, const W: usize>(
     l: &DenseLayer,
     input: &[f32],
     out: &mut [f32],
@@ -178,31 +214,23 @@ fn layer_generic<const FMA: bool>(
 ) {
     let (n_in, n_out) = (l.n_in, l.n_out);
     for blk in 0..nblk {
-        let s0 = blk * BLOCK;
-        // n_out is a multiple of 4 (checked by Model::new).
-        for o0 in (0..n_out).step_by(4) {
-            let mut acc = [[0.0f32; BLOCK]; 4];
-            for (j, a) in acc.iter_mut().enumerate() {
-                *a = [l.b[o0 + j]; BLOCK];
-            }
+        let s0 = blk * W;
+        for o in 0..n_out {
+            let mut acc = [l.b[o]; W];
             for i in 0..n_in {
-                let x: &[f32; BLOCK] = input[i * LANES + s0..i * LANES + s0 + BLOCK]
+                let x: &[f32; W] = input[i * LANES + s0..i * LANES + s0 + W]
                     .try_into()
                     .expect("block");
-                let w: &[f32; 4] = l.w[i * n_out + o0..i * n_out + o0 + 4]
-                    .try_into()
-                    .expect("4 outputs");
-                for j in 0..4 {
-                    for s in 0..BLOCK {
-                        acc[j][s] = madd::<FMA>(w[j], x[s], acc[j][s]);
-                    }
+                let w = l.w[i * n_out + o];
+                for s in 0..W {
+                    acc[s] = madd::<FMA>(w, x[s], acc[s]);
                 }
             }
-            for (j, a) in acc.iter().enumerate() {
-                let row = &mut out[(o0 + j) * LANES + s0..(o0 + j) * LANES + s0 + BLOCK];
-                for s in 0..BLOCK {
-                    row[s] = if relu { a[s].max(0.0) } else { a[s] };
-                }
+            let row: &mut [f32; W] = (&mut out[o * LANES + s0..o * LANES + s0 + W])
+                .try_into()
+                .expect("block");
+            for s in 0..W {
+                row[s] = if relu { acc[s].max(0.0) } else { acc[s] };
             }
         }
     }
@@ -218,12 +246,15 @@ fn mlp_generic<const FMA: bool>(
     out: &mut [f32],
     n: usize,
 ) {
-    let nblk = n.div_ceil(BLOCK);
     for (k, layer) in layers.iter().enumerate() {
         let last = k + 1 == layers.len();
         let src: &[f32] = if k == 0 { input } else { h0 };
         let dst: &mut [f32] = if last { out } else { h1 };
-        layer_generic::<FMA>(layer, src, dst, nblk, !last);
+        if FMA {
+            layer_generic::<FMA, 64>(layer, src, dst, n.div_ceil(64), !last);
+        } else {
+            layer_generic::<FMA, 32>(layer, src, dst, n.div_ceil(32), !last);
+        }
         if !last {
             std::mem::swap(h0, h1);
         }

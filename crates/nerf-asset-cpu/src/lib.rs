@@ -6,10 +6,14 @@
 //! It is the reference the GPU backend is compared against. What it is not: no file I/O,
 //! no CLI, no GPU code; it depends on the format and core crates only.
 //!
-//! Speed: the hash table is decoded to f32 once at prepare; samples are evaluated in
+//! Speed: the f16 hash table is read in place (lookups are cache-miss bound, so half the
+//! footprint beats pre-decoding to f32) with per-level prefetch; samples are evaluated in
 //! structure-of-arrays batches of 64 lanes whose layer loops autovectorize, instantiated
-//! twice (generic SSE2 and AVX2 + FMA chosen at run time, see `simd`).
+//! twice (generic SSE2, and AVX2 + FMA + F16C chosen at run time, see `simd`).
 //! `NERF_ASSET_CPU_NO_SIMD=1` forces the generic path.
+
+// Channel and lane loops index several arrays at once, mirroring SEMANTICS.md's formulas.
+#![allow(clippy::needless_range_loop)]
 
 mod batch;
 mod prepared;

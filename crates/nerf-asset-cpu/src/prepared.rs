@@ -1,5 +1,6 @@
-//! The model prepared for the CPU: the core [`Model`] plus the f32 copy of the hash table and
-//! per-level constants the hot loops need.
+//! The model prepared for the CPU: the core [`Model`] plus per-level constants the hot loops
+//! need. The hash table stays f16 (decoded on load with F16C where available): half the
+//! footprint of f32 measured faster, as lookups are cache-miss bound.
 
 use nerf_asset_core::grid::GridGeometry;
 use nerf_asset_core::reference::level_is_dense;
@@ -16,8 +17,6 @@ pub(crate) struct Level {
 #[derive(Debug, Clone)]
 pub struct CpuModel {
     pub(crate) core: Model,
-    /// `table[(l * T + t) * F + f]` decoded to f32 once (exact), so lookups skip the conversion.
-    pub(crate) table: Vec<f32>,
     pub(crate) levels: Vec<Level>,
     /// Widest layer input or output of either MLP.
     pub(crate) max_width: usize,
@@ -28,7 +27,6 @@ pub struct CpuModel {
 impl CpuModel {
     pub(crate) fn new(model: &Model) -> CpuModel {
         let core = model.clone();
-        let table = core.table.iter().map(|h| h.to_f32()).collect();
         let levels = core
             .res
             .iter()
@@ -55,7 +53,6 @@ impl CpuModel {
         let distance = geom(core.distance.shape);
         CpuModel {
             core,
-            table,
             levels,
             max_width,
             density,

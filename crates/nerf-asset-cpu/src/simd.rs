@@ -2,16 +2,18 @@
 //!
 //! CI builds for generic x86-64, so the hot loops are written once as `#[inline(always)]`
 //! generic code (`FMA = false`: separate multiply and add, SSE2 autovectorized) and
-//! instantiated a second time inside a `#[target_feature(enable = "avx2,fma")]` function
+//! instantiated a second time inside a `#[target_feature(enable = "avx2,fma,f16c")]` function
 //! (`FMA = true`: `mul_add`, AVX2). Calling a target-feature function is `unsafe` only
-//! because the CPU must support the features; [`fma_available`] checks that at run time
+//! because the CPU must support the features (F16C is used for the table decode); [`fma_available`] checks that at run time
 //! before the single call site in [`dispatch!`]. SEMANTICS.md section 5 allows FMA, and both
 //! paths accumulate in the same order.
 #![allow(unsafe_code)]
 
 use std::sync::OnceLock;
 
-/// True when the CPU has AVX2 and FMA and `NERF_ASSET_CPU_NO_SIMD` is unset.
+use half::f16;
+
+/// True when the CPU has AVX2, FMA and F16C and `NERF_ASSET_CPU_NO_SIMD` is unset.
 pub fn fma_available() -> bool {
     static AVAILABLE: OnceLock<bool> = OnceLock::new();
     *AVAILABLE.get_or_init(|| {
@@ -30,6 +32,44 @@ pub fn fma_available() -> bool {
     })
 }
 
+/// Hints the CPU to fetch the cache line holding `table[i]` (no effect on results; a no-op
+/// when `i` is out of range or off x86-64).
+#[inline(always)]
+pub(crate) fn prefetch<T>(table: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v) = table.get(i) {
+        // SAFETY: prefetching never faults and the pointer comes from a live reference;
+        // `_mm_prefetch` needs only SSE, which every x86-64 CPU has.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                (v as *const T).cast(),
+            )
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (table, i);
+}
+
+/// Decodes 4 consecutive f16 values (exactly). With `F16C` (set only in code instantiated
+/// inside a dispatcher's AVX2 + FMA + F16C function) one `vcvtph2ps`; otherwise `half`.
+#[inline(always)]
+pub(crate) fn load4_f16<const F16C: bool>(e: &[f16]) -> glam::Vec4 {
+    let e: &[f16; 4] = e.try_into().expect("4 values");
+    #[cfg(target_arch = "x86_64")]
+    if F16C {
+        use std::arch::x86_64::{__m128, _mm_cvtph_ps, _mm_cvtsi64_si128};
+        let bits = e
+            .iter()
+            .rev()
+            .fold(0u64, |acc, h| (acc << 16) | h.to_bits() as u64);
+        // SAFETY: `F16C` is true only when this is inlined into a function compiled with
+        // F16C, which is called only after `fma_available` detected F16C at run time.
+        let v: __m128 = unsafe { _mm_cvtph_ps(_mm_cvtsi64_si128(bits as i64)) };
+        return glam::Vec4::from(v);
+    }
+    glam::Vec4::new(e[0].to_f32(), e[1].to_f32(), e[2].to_f32(), e[3].to_f32())
+}
+
 /// Defines `pub(crate) fn $name(fma: bool, args..)` calling `$generic::<true>` compiled with
 /// AVX2 + FMA when `fma` is set (the caller obtained it from [`fma_available`]), else
 /// `$generic::<false>`.
@@ -39,7 +79,7 @@ macro_rules! dispatch {
         pub(crate) fn $name(fma: bool, $($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
             {
-                #[target_feature(enable = "avx2,fma")]
+                #[target_feature(enable = "avx2,fma,f16c")]
                 fn with_fma($($arg: $ty),*) {
                     $generic::<true>($($arg),*)
                 }

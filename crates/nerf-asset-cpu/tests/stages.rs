@@ -1,4 +1,5 @@
 //! CPU stage probes against hand-computed values and a naive transcription of SEMANTICS.md.
+#![allow(clippy::needless_range_loop)]
 
 use glam::{UVec3, Vec3};
 use half::f16;

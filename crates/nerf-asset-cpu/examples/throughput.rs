@@ -1,0 +1,94 @@
+//! Quick throughput probe for development on a shared machine: reports wall time and the
+//! process CPU time (from /proc/self/stat), so figures can be read per core even when
+//! other jobs compete for the cores. `cargo run --release -p nerf-asset-cpu --example throughput`.
+
+use std::time::Instant;
+
+use glam::Vec3;
+use nerf_asset_core::{Backend, Camera, Conventions, Model};
+use nerf_asset_cpu::testing::{random_asset, Shapes, SplitMix};
+use nerf_asset_cpu::Cpu;
+
+fn cpu_seconds() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let f: Vec<&str> = s
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let ticks: f64 = f.get(11).and_then(|v| v.parse().ok()).unwrap_or(0.0)
+        + f.get(12).and_then(|v| v.parse().ok()).unwrap_or(0.0);
+    ticks / 100.0
+}
+
+fn measure(name: &str, n: usize, reps: usize, mut f: impl FnMut()) {
+    f();
+    let (w0, c0) = (Instant::now(), cpu_seconds());
+    for _ in 0..reps {
+        f();
+    }
+    let (wall, cpu) = (w0.elapsed().as_secs_f64(), cpu_seconds() - c0);
+    let total = (n * reps) as f64;
+    println!(
+        "{name:<22} wall {:>7.2} M/s   per cpu-second {:>7.2} M/s",
+        total / wall / 1e6,
+        total / cpu / 1e6
+    );
+}
+
+fn main() {
+    let threads: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(2);
+    let cpu = Cpu::with_threads(threads).unwrap();
+    let mut shapes = Shapes::full();
+    if let Some(t) = std::env::args().nth(2).and_then(|a| a.parse().ok()) {
+        shapes.table_size = t;
+    }
+    let asset = random_asset(&shapes, 2026);
+    let m = cpu
+        .prepare(&Model::new(&asset, &Conventions::default()).unwrap())
+        .unwrap();
+    let c = m.core();
+    let n = 1 << 16;
+    let cam = Camera::look_at(Vec3::new(1.0, -1.0, 1.414), Vec3::ZERO, 50.0, 800, 800);
+    let mut rng = SplitMix(7);
+    let (mut coh, mut dirs) = (Vec::new(), Vec::new());
+    while coh.len() < n {
+        let d = cam.ray_dir(rng.uniform(200.0, 600.0), rng.uniform(200.0, 600.0));
+        let Some((t0, _)) = nerf_asset_core::ray::slab(cam.eye, d, c.bbox_min, c.bbox_max) else {
+            continue;
+        };
+        for k in 0..256 {
+            coh.push(cam.eye + (t0 + (k as f32 + 0.5) * c.dt) * d);
+            dirs.push(d);
+        }
+    }
+    let uni: Vec<Vec3> = (0..n)
+        .map(|_| {
+            Vec3::new(
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+            )
+        })
+        .collect();
+    println!("threads {threads}, simd {}", cpu.simd());
+    measure("encode coherent", n, 20, || {
+        drop(cpu.encode(&m, &coh).unwrap())
+    });
+    measure("encode uniform", n, 20, || {
+        drop(cpu.encode(&m, &uni).unwrap())
+    });
+    measure("spatial coherent", n, 20, || {
+        drop(cpu.spatial(&m, &coh).unwrap())
+    });
+    measure("spatial uniform", n, 20, || {
+        drop(cpu.spatial(&m, &uni).unwrap())
+    });
+    measure("query coherent", n, 20, || {
+        drop(cpu.query(&m, &coh, Some(&dirs)).unwrap())
+    });
+}
