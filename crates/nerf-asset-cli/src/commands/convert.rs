@@ -1,0 +1,53 @@
+//! `nerf-asset convert`: .gltf <-> .glb by OUT's extension, re-encoded by the strict writer.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+
+use super::common;
+use crate::exit::Status;
+use crate::output;
+use crate::progress::{bytes, duration};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The .gltf or .glb file to read.
+    pub input: PathBuf,
+    /// The file to write: .gltf or .glb.
+    pub output: PathBuf,
+    /// Overwrite OUT if it exists (never IN).
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn run(args: &Args) -> Result<Status> {
+    let start = Instant::now();
+    let ext = output::extension(&args.output)?;
+    if ext != "gltf" && ext != "glb" {
+        bail!(
+            "{}: unsupported output extension .{ext}, expected .gltf or .glb",
+            args.output.display()
+        );
+    }
+    output::check_writable(&args.output, &[&args.input], args.force)?;
+    let loaded = common::load(&args.input)?;
+    common::print_warnings(&args.input, &loaded);
+    loaded.document.write_path(&args.output)?;
+    let size = std::fs::metadata(&args.output)
+        .map(|m| m.len())
+        .unwrap_or(0);
+    println!(
+        "wrote {} ({ext}, {}, {} node{}) in {}",
+        args.output.display(),
+        bytes(size),
+        loaded.document.nodes.len(),
+        if loaded.document.nodes.len() == 1 {
+            ""
+        } else {
+            "s"
+        },
+        duration(start.elapsed())
+    );
+    Ok(Status::Success)
+}

@@ -1,0 +1,409 @@
+//! `nerf-asset inspect`: an overview in the style of gltf-transform's inspect.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Result;
+use nerf_asset_format::{Asset, AssetNode, Grid, Layer, Loaded};
+use serde_json::{json, Value};
+
+use super::common;
+use crate::exit::Status;
+use crate::progress::{bytes, duration};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The .gltf or .glb file.
+    pub file: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Only this glTF node index (default: every extension node).
+    #[arg(long)]
+    pub node: Option<usize>,
+}
+
+pub fn run(args: &Args) -> Result<Status> {
+    let start = Instant::now();
+    let size = std::fs::metadata(&args.file).map(|m| m.len()).unwrap_or(0);
+    let loaded = common::load(&args.file)?;
+    let wall = start.elapsed();
+    let nodes: Vec<&AssetNode> = match args.node {
+        Some(n) => vec![common::select_node(&args.file, &loaded.document, Some(n))?],
+        None => loaded.document.nodes.iter().collect(),
+    };
+    let info = overview(args, size, &loaded, &nodes, wall);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&info)?);
+    } else {
+        common::print_warnings(&args.file, &loaded);
+        print_text(&info);
+    }
+    Ok(Status::Success)
+}
+
+/// A value with whether the spec default was applied (the key was absent).
+fn opt(value: impl ToJson, present: bool) -> Value {
+    json!({ "value": value.to_json(), "default": !present })
+}
+
+/// JSON with f32 values in their shortest round-trip form (`0.1`, not `0.10000000149011612`).
+trait ToJson {
+    fn to_json(&self) -> Value;
+}
+
+impl ToJson for f32 {
+    fn to_json(&self) -> Value {
+        // The shortest decimal that reads back as this f32, as an f64 JSON number.
+        format!("{self}")
+            .parse::<f64>()
+            .ok()
+            .and_then(serde_json::Number::from_f64)
+            .map_or(Value::Null, Value::Number)
+    }
+}
+
+impl<const N: usize> ToJson for [f32; N] {
+    fn to_json(&self) -> Value {
+        Value::Array(self.iter().map(ToJson::to_json).collect())
+    }
+}
+
+macro_rules! plain_json {
+    ($($t:ty),*) => {$(
+        impl ToJson for $t {
+            fn to_json(&self) -> Value {
+                json!(self)
+            }
+        }
+    )*};
+}
+plain_json!(u32, bool, String);
+
+fn layer_sizes(layers: &[Layer]) -> Vec<usize> {
+    let mut sizes = Vec::new();
+    if let Some(first) = layers.first() {
+        sizes.push(first.n_in());
+    }
+    sizes.extend(layers.iter().map(Layer::n_out));
+    sizes
+}
+
+fn grid_info(g: &Grid) -> Value {
+    let nonzero = g.data.iter().filter(|&&q| q > 0).count();
+    let max_q = g.data.iter().copied().max().unwrap_or(0);
+    json!({
+        "shape": g.shape,
+        "bytes": g.data.len(),
+        "max": g.max.to_json(),
+        "max_q": max_q,
+        "nonzero_fraction": if g.data.is_empty() { 0.0 } else { nonzero as f64 / g.data.len() as f64 },
+    })
+}
+
+fn asset_info(node: &AssetNode) -> Value {
+    let a: &Asset = &node.asset;
+    let o = &a.optional;
+    let hg = &a.hash_grid;
+    let mesh = a
+        .mesh
+        .as_ref()
+        .map(|m| json!({"vertices": m.vertex_count(), "faces": m.face_count()}));
+    json!({
+        "node_index": node.node_index,
+        "name": node.name,
+        "transform": if node.transform.is_empty() { Value::Null } else { node.transform.matrix().to_json() },
+        "model_type": opt(a.model_type(), o.model_type.is_some()),
+        "version": opt(a.version(), o.version.is_some()),
+        "hash_grid": {
+            "levels": hg.levels(),
+            "table_size": hg.table_size(),
+            "features": hg.features(),
+            "resolutions": hg.res,
+            "bytes": hg.table.len() * 2,
+        },
+        "spatial_mlp": {
+            "layers": a.spatial_mlp.len(),
+            "sizes": layer_sizes(&a.spatial_mlp),
+            "layer_num": opt(a.spatial_mlp_layer_num(), o.spatial_mlp_layer_num.is_some()),
+        },
+        "vdep_mlp": {
+            "layers": a.vdep_mlp.len(),
+            "sizes": layer_sizes(&a.vdep_mlp),
+            "layer_num": opt(a.vdep_mlp_layer_num(), o.vdep_mlp_layer_num.is_some()),
+        },
+        "density": grid_info(&a.density),
+        "distance_grid": grid_info(&a.distance),
+        "sigma_threshold": a.sigma_threshold.to_json(),
+        "bbox_min_xzy": opt(a.bbox_min_xzy(), o.bbox_min_xzy.is_some()),
+        "bbox_max_xzy": opt(a.bbox_max_xzy(), o.bbox_max_xzy.is_some()),
+        "warp_bound": opt(a.warp_bound(), o.warp_bound.is_some()),
+        "split_diffuse_vdep": opt(a.split_diffuse_vdep(), o.split_diffuse_vdep.is_some()),
+        "viewdir_pos_freq": opt(a.viewdir_pos_freq(), o.viewdir_pos_freq.is_some()),
+        "camera": {
+            "dist": opt(a.camera_dist(), o.camera_dist.is_some()),
+            "dist_minmax": opt(a.camera_dist_minmax(), o.camera_dist_minmax.is_some()),
+            "elev": opt(a.camera_elev(), o.camera_elev.is_some()),
+            "elev_minmax": opt(a.camera_elev_minmax(), o.camera_elev_minmax.is_some()),
+            "azim": opt(a.camera_azim(), o.camera_azim.is_some()),
+            "azim_minmax": opt(a.camera_azim_minmax(), o.camera_azim_minmax.is_some()),
+            "lookat_xyz": opt(a.camera_lookat_xyz(), o.camera_lookat_xyz.is_some()),
+        },
+        "colour": {
+            "background_color": opt(a.background_color(), o.background_color.is_some()),
+            "exposure": opt(a.exposure(), o.exposure.is_some()),
+            "gamma": opt(a.gamma(), o.gamma.is_some()),
+            "color_temperature": opt(a.color_temperature(), o.color_temperature.is_some()),
+        },
+        "mesh": mesh,
+        "unknown_keys": a.unknown.keys().collect::<Vec<_>>(),
+        "decoded_bytes": hg.table.len() * 2
+            + a.spatial_mlp.iter().chain(&a.vdep_mlp).map(|l| (l.weight.len() + l.bias.len()) * 4).sum::<usize>()
+            + a.density.data.len() + a.distance.data.len()
+            + a.mesh.as_ref().map_or(0, |m| m.verts.len() * 2 + m.faces.len() * 4),
+    })
+}
+
+fn overview(
+    args: &Args,
+    size: u64,
+    loaded: &Loaded,
+    nodes: &[&AssetNode],
+    wall: std::time::Duration,
+) -> Value {
+    let t = &loaded.timings;
+    let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+    json!({
+        "file": args.file.display().to_string(),
+        "size": size,
+        "container": if args.file.extension().is_some_and(|e| e.eq_ignore_ascii_case("glb")) { "glb" } else { "gltf" },
+        "gltf_version": loaded.document.gltf_version,
+        "generator": loaded.document.generator,
+        "extension_nodes": loaded.document.nodes.iter().map(|n| n.node_index).collect::<Vec<_>>(),
+        "nodes": nodes.iter().map(|n| asset_info(n)).collect::<Vec<_>>(),
+        "report": {
+            "errors": loaded.report.errors().count(),
+            "warnings": loaded.report.warnings().count(),
+            "infos": loaded.report.infos().count(),
+        },
+        "load_ms": {
+            "parse": ms(t.parse),
+            "decode": ms(t.decode),
+            "validate": ms(t.validate),
+            "total": ms(t.total()),
+            "wall_including_read": ms(wall),
+        },
+    })
+}
+
+/// Formats a JSON value compactly for the text view (`[1, 2, 3]`, `2.2`, `"ngp"` -> `ngp`).
+fn show(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        Value::Array(a) => format!("[{}]", a.iter().map(show).collect::<Vec<_>>().join(", ")),
+        Value::Null => "-".into(),
+        other => other.to_string(),
+    }
+}
+
+/// `value` plus ` (default)` when the spec default was applied.
+fn shown_opt(v: &Value) -> String {
+    let mark = if v["default"].as_bool() == Some(true) {
+        " (default)"
+    } else {
+        ""
+    };
+    format!("{}{mark}", show(&v["value"]))
+}
+
+fn print_text(info: &Value) {
+    let row = |k: &str, v: String| println!("  {k:<20} {v}");
+    println!(
+        "{}  {} ({})",
+        show(&info["file"]),
+        bytes(info["size"].as_u64().unwrap_or(0)),
+        show(&info["container"])
+    );
+    row(
+        "glTF",
+        format!(
+            "{}, generator {}",
+            show(&info["gltf_version"]),
+            show(&info["generator"])
+        ),
+    );
+    row("extension nodes", show(&info["extension_nodes"]));
+    for n in info["nodes"].as_array().into_iter().flatten() {
+        println!();
+        println!(
+            "node {} {}",
+            n["node_index"],
+            n["name"]
+                .as_str()
+                .map(|s| format!("\"{s}\""))
+                .unwrap_or_default()
+        );
+        row(
+            "transform",
+            if n["transform"].is_null() {
+                "identity".into()
+            } else {
+                show(&n["transform"])
+            },
+        );
+        row(
+            "model",
+            format!(
+                "model_type {}, version {}",
+                shown_opt(&n["model_type"]),
+                shown_opt(&n["version"])
+            ),
+        );
+        let hg = &n["hash_grid"];
+        row(
+            "hash grid",
+            format!(
+                "{} levels x {} entries x {} features, f16, {}",
+                hg["levels"],
+                hg["table_size"],
+                hg["features"],
+                bytes(hg["bytes"].as_u64().unwrap_or(0))
+            ),
+        );
+        row("resolutions", show(&hg["resolutions"]));
+        for (key, label) in [("spatial_mlp", "spatial MLP"), ("vdep_mlp", "vdep MLP")] {
+            let m = &n[key];
+            let sizes: Vec<String> = m["sizes"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|s| s.to_string())
+                .collect();
+            row(
+                label,
+                format!(
+                    "{} ({} layers, layer_num {})",
+                    sizes.join(" -> "),
+                    m["layers"],
+                    shown_opt(&m["layer_num"])
+                ),
+            );
+        }
+        for (key, label, max_key) in [
+            ("density", "density", "density_max"),
+            ("distance_grid", "distance grid", "distance_max"),
+        ] {
+            let g = &n[key];
+            let shape: Vec<String> = g["shape"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|s| s.to_string())
+                .collect();
+            row(
+                label,
+                format!(
+                    "{} u8, {}, {max_key} {}, max q {}, {:.2}% nonzero",
+                    shape.join(" x "),
+                    bytes(g["bytes"].as_u64().unwrap_or(0)),
+                    g["max"],
+                    g["max_q"],
+                    g["nonzero_fraction"].as_f64().unwrap_or(0.0) * 100.0
+                ),
+            );
+        }
+        row("sigma_threshold", show(&n["sigma_threshold"]));
+        row(
+            "bbox (xzy as stored)",
+            format!(
+                "{} .. {}",
+                shown_opt(&n["bbox_min_xzy"]),
+                shown_opt(&n["bbox_max_xzy"])
+            ),
+        );
+        row(
+            "encoding",
+            format!(
+                "warp_bound {}, viewdir_pos_freq {}, split_diffuse_vdep {}",
+                shown_opt(&n["warp_bound"]),
+                shown_opt(&n["viewdir_pos_freq"]),
+                shown_opt(&n["split_diffuse_vdep"])
+            ),
+        );
+        let c = &n["camera"];
+        row(
+            "camera",
+            format!(
+                "dist {} in {}, elev {} in {}",
+                shown_opt(&c["dist"]),
+                shown_opt(&c["dist_minmax"]),
+                shown_opt(&c["elev"]),
+                shown_opt(&c["elev_minmax"])
+            ),
+        );
+        row(
+            "",
+            format!(
+                "azim {} in {}, lookat {}",
+                shown_opt(&c["azim"]),
+                shown_opt(&c["azim_minmax"]),
+                shown_opt(&c["lookat_xyz"])
+            ),
+        );
+        let col = &n["colour"];
+        row(
+            "colour",
+            format!(
+                "background {}, exposure {}, gamma {}, color_temperature {}",
+                shown_opt(&col["background_color"]),
+                shown_opt(&col["exposure"]),
+                shown_opt(&col["gamma"]),
+                shown_opt(&col["color_temperature"])
+            ),
+        );
+        row(
+            "mesh",
+            if n["mesh"].is_null() {
+                "none".into()
+            } else {
+                format!(
+                    "{} vertices, {} faces",
+                    n["mesh"]["vertices"], n["mesh"]["faces"]
+                )
+            },
+        );
+        let unknown = n["unknown_keys"].as_array().map_or(0, Vec::len);
+        row(
+            "unknown keys",
+            if unknown == 0 {
+                "none".into()
+            } else {
+                show(&n["unknown_keys"])
+            },
+        );
+        row(
+            "decoded memory",
+            bytes(n["decoded_bytes"].as_u64().unwrap_or(0)),
+        );
+    }
+    println!();
+    let r = &info["report"];
+    println!(
+        "report   {} errors, {} warnings, {} infos",
+        r["errors"], r["warnings"], r["infos"]
+    );
+    let l = &info["load_ms"];
+    let d = |k: &str| {
+        duration(std::time::Duration::from_secs_f64(
+            l[k].as_f64().unwrap_or(0.0) / 1e3,
+        ))
+    };
+    println!(
+        "load     parse {}, decode {}, validate {} (total {}, {} with file read)",
+        d("parse"),
+        d("decode"),
+        d("validate"),
+        d("total"),
+        d("wall_including_read")
+    );
+}

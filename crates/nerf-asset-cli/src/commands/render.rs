@@ -1,0 +1,549 @@
+//! `nerf-asset render`: one frame to PNG (8 or 16-bit, optional depth), or a turntable to
+//! GIF, MP4 (through an installed ffmpeg) or numbered PNGs.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use nerf_asset_core::{
+    resolve_orbit, Camera, CameraRequest, Image, Model, RenderOptions, RenderStats,
+};
+use nerf_asset_tools::images::{self, BitDepth, FloatImage};
+
+use super::common;
+use crate::engine::{ComputeArgs, Engine};
+use crate::exit::Status;
+use crate::output;
+use crate::progress::{self, duration};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The .gltf or .glb file.
+    pub file: PathBuf,
+    /// Output: .png for one frame; with --turntable, .gif, .mp4 or a pattern like frames_%04d.png.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[arg(long, default_value_t = 800)]
+    pub width: u32,
+    #[arg(long, default_value_t = 800)]
+    pub height: u32,
+    /// Samples per pixel: a perfect square (1, 4, 9, ...), stratified.
+    #[arg(long, default_value_t = 1)]
+    pub spp: u32,
+    /// Camera distance (default: the asset's camera_dist).
+    #[arg(long)]
+    pub dist: Option<f32>,
+    /// Camera elevation in degrees (default: the asset's camera_elev).
+    #[arg(long)]
+    pub elev: Option<f32>,
+    /// Camera azimuth in degrees (default: the asset's camera_azim).
+    #[arg(long)]
+    pub azim: Option<f32>,
+    /// Look-at point X,Y,Z in the asset frame (default: the asset's camera_lookat_xyz).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub lookat: Option<[f32; 3]>,
+    /// Vertical field of view in degrees.
+    #[arg(long, default_value_t = nerf_asset_core::camera::DEFAULT_FOV_DEG)]
+    pub fov: f32,
+    /// Background R,G,B in [0, 1] (default: the asset's background_color).
+    #[arg(long, value_parser = parse_vec3)]
+    pub background: Option<[f32; 3]>,
+    /// Exposure in stops (default: the asset's exposure).
+    #[arg(long, allow_hyphen_values = true)]
+    pub exposure: Option<f32>,
+    /// Gamma (default: the asset's gamma).
+    #[arg(long)]
+    pub gamma: Option<f32>,
+    /// Colour temperature in kelvin (default: the asset's color_temperature).
+    #[arg(long)]
+    pub color_temperature: Option<f32>,
+    /// glTF node index of the extension node to render (default: the first).
+    #[arg(long)]
+    pub node: Option<usize>,
+    #[command(flatten)]
+    pub compute: ComputeArgs,
+    /// Turn off distance and occupancy skipping (the brute-force reference).
+    #[arg(long)]
+    pub no_skip: bool,
+    /// Do not clamp camera values to the asset's *_minmax ranges.
+    #[arg(long)]
+    pub unclamped: bool,
+    /// Also write the expected termination distance as a 16-bit gray PNG (scaled to the farthest hit).
+    #[arg(long, value_name = "D.png")]
+    pub depth: Option<PathBuf>,
+    /// Write RGBA (alpha = 1 - final transmittance) instead of RGB.
+    #[arg(long)]
+    pub alpha: bool,
+    /// PNG bit depth.
+    #[arg(long, default_value_t = 8)]
+    pub bit_depth: u8,
+    /// Render N frames orbiting the azimuth range.
+    #[arg(long, value_name = "N")]
+    pub turntable: Option<u32>,
+    /// Turntable frames per second (GIF and MP4).
+    #[arg(long, default_value_t = 24)]
+    pub fps: u32,
+    /// Overwrite existing outputs.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `X,Y,Z` (commas or spaces).
+pub fn parse_vec3(s: &str) -> std::result::Result<[f32; 3], String> {
+    let parts: Vec<&str> = s.split([',', ' ']).filter(|p| !p.is_empty()).collect();
+    if parts.len() != 3 {
+        return Err(format!("expected three numbers X,Y,Z, got {s:?}"));
+    }
+    let mut v = [0.0f32; 3];
+    for (o, p) in v.iter_mut().zip(parts) {
+        *o = p
+            .parse::<f32>()
+            .map_err(|_| format!("{p:?} is not a number"))?;
+        if !o.is_finite() {
+            return Err(format!("{p:?} is not finite"));
+        }
+    }
+    Ok(v)
+}
+
+/// What the turntable output is, by OUT's name.
+enum Sink {
+    Png,
+    Gif,
+    Mp4,
+    Frames,
+}
+
+fn sink(args: &Args) -> Result<Sink> {
+    let out = &args.output;
+    let ext = output::extension(out)?;
+    let pattern = out.to_string_lossy().contains('%');
+    Ok(match (args.turntable.is_some(), ext.as_str(), pattern) {
+        (false, "png", false) => Sink::Png,
+        (false, _, _) => bail!(
+            "{}: a single frame is written as .png (use --turntable N for .gif, .mp4 or frames_%04d.png)",
+            out.display()
+        ),
+        (true, "gif", false) => Sink::Gif,
+        (true, "mp4", false) => Sink::Mp4,
+        (true, "png", true) => Sink::Frames,
+        (true, _, _) => bail!(
+            "{}: a turntable is written as .gif, .mp4 or a numbered pattern like frames_%04d.png",
+            out.display()
+        ),
+    })
+}
+
+fn check_args(args: &Args) -> Result<()> {
+    if args.width == 0 || args.height == 0 {
+        bail!(
+            "--width/--height: image size {}x{} must be at least 1x1",
+            args.width,
+            args.height
+        );
+    }
+    if (args.width as u64) * (args.height as u64) > 1 << 28 {
+        bail!(
+            "--width/--height: {}x{} is more than 2^28 pixels",
+            args.width,
+            args.height
+        );
+    }
+    let n = (args.spp as f64).sqrt().round() as u32;
+    if args.spp == 0 || n * n != args.spp {
+        bail!(
+            "--spp: {} is not a perfect square (1, 4, 9, 16, ...)",
+            args.spp
+        );
+    }
+    if !(args.fov > 0.0 && args.fov < 180.0) {
+        bail!("--fov: {} must be in (0, 180) degrees", args.fov);
+    }
+    if let Some(t) = args.turntable {
+        if t == 0 {
+            bail!("--turntable: needs at least 1 frame");
+        }
+    }
+    if args.bit_depth != 8 && args.bit_depth != 16 {
+        bail!("--bit-depth: {} is not 8 or 16", args.bit_depth);
+    }
+    if args.fps == 0 {
+        bail!("--fps: must be at least 1");
+    }
+    for (name, v) in [
+        ("--dist", args.dist),
+        ("--elev", args.elev),
+        ("--azim", args.azim),
+        ("--exposure", args.exposure),
+        ("--gamma", args.gamma),
+        ("--color-temperature", args.color_temperature),
+    ] {
+        if let Some(v) = v {
+            if !v.is_finite() {
+                bail!("{name}: {v} is not a finite number");
+            }
+        }
+    }
+    if args.gamma.is_some_and(|g| g <= 0.0) {
+        bail!("--gamma: must be > 0");
+    }
+    if args.color_temperature.is_some_and(|t| t <= 0.0) {
+        bail!("--color-temperature: must be > 0");
+    }
+    if args.dist.is_some_and(|d| d <= 0.0) {
+        bail!("--dist: must be > 0");
+    }
+    Ok(())
+}
+
+pub fn run(args: &Args) -> Result<Status> {
+    let start = Instant::now();
+    check_args(args)?;
+    let sink = sink(args)?;
+    let mut outputs = vec![args.output.clone()];
+    if let Some(d) = &args.depth {
+        if args.turntable.is_some() {
+            bail!("--depth: only for single frames (not with --turntable)");
+        }
+        if output::extension(d)? != "png" {
+            bail!("{}: --depth is written as .png", d.display());
+        }
+        outputs.push(d.clone());
+    }
+    if !matches!(sink, Sink::Frames) {
+        for o in &outputs {
+            output::check_writable(o, &[&args.file], args.force)?;
+        }
+    }
+    if matches!(sink, Sink::Mp4) {
+        ensure_ffmpeg()?;
+    }
+
+    let loaded = common::load(&args.file)?;
+    common::print_warnings(&args.file, &loaded);
+    let node = common::select_node(&args.file, &loaded.document, args.node)?;
+    let asset = &node.asset;
+    let conventions = args.compute.conventions()?;
+    let model = Model::new(asset, &conventions)
+        .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
+    let (engine, note) = Engine::new(args.compute.backend, &model)?;
+    if let Some(n) = note {
+        eprintln!("note: {n}");
+    }
+
+    let mut options = RenderOptions::from_asset(asset);
+    options.spp = args.spp;
+    options.distance_skip = !args.no_skip;
+    options.occupancy_skip = !args.no_skip;
+    if let Some(b) = args.background {
+        options.background = b;
+    }
+    if let Some(x) = args.exposure {
+        options.exposure = x;
+    }
+    if let Some(g) = args.gamma {
+        options.gamma = g;
+    }
+    if let Some(t) = args.color_temperature {
+        options.color_temperature = t;
+    }
+    options.depth = args.depth.is_some();
+
+    let mut request = CameraRequest {
+        dist: args.dist,
+        elev: args.elev,
+        azim: args.azim,
+        lookat: args.lookat,
+        fov_deg: Some(args.fov),
+        width: args.width,
+        height: args.height,
+        unclamped: args.unclamped,
+    };
+    let azimuths = match args.turntable {
+        None => vec![None],
+        Some(n) => turntable_azimuths(asset.camera_azim_minmax(), n)
+            .into_iter()
+            .map(Some)
+            .collect(),
+    };
+    let depth = if args.bit_depth == 16 {
+        BitDepth::Sixteen
+    } else {
+        BitDepth::Eight
+    };
+    let frames_total = azimuths.len();
+    let tiles = nerf_asset_cpu::tile_count(args.width, args.height);
+    let bar = progress::bar((tiles * frames_total) as u64, "render");
+    let mut stats = RenderStats::default();
+    let mut gif_frames = Vec::new();
+    let mut mp4 = None;
+    let mut render_time = Duration::ZERO;
+    let mut warned = false;
+    for (i, azim) in azimuths.iter().enumerate() {
+        if let Some(a) = azim {
+            request.azim = Some(*a);
+            // The turntable sweeps the range itself: never clamp its azimuths.
+            request.unclamped = true;
+        }
+        let (params, warnings) = resolve_orbit(asset, &request);
+        if !warned {
+            for w in warnings {
+                eprintln!("warning: {w}");
+            }
+            warned = true;
+        }
+        let camera = Camera::orbit(&params, args.width, args.height);
+        let t = Instant::now();
+        let done_before = (i * tiles) as u64;
+        let image = engine.render(&camera, &options, &|done, _total| {
+            bar.set_position(done_before + done as u64);
+        })?;
+        render_time += t.elapsed();
+        stats.add(&image.stats);
+        match sink {
+            Sink::Png => write_frame(&args.output, &image, args.alpha, depth)?,
+            Sink::Frames => {
+                let path = output::numbered(&args.output, i)
+                    .with_context(|| format!("{}: bad frame pattern", args.output.display()))?;
+                output::check_writable(&path, &[&args.file], args.force)?;
+                write_frame(&path, &image, args.alpha, depth)?;
+            }
+            Sink::Gif => gif_frames.push(image.rgba),
+            Sink::Mp4 => {
+                let enc = match &mut mp4 {
+                    Some(e) => e,
+                    None => mp4.insert(Mp4Writer::start(
+                        &args.output,
+                        args.width,
+                        args.height,
+                        args.fps,
+                    )?),
+                };
+                enc.push(&image.rgba)?;
+            }
+        }
+        if let (Some(path), Some(d)) = (&args.depth, &image.depth) {
+            let gray = images::depth_to_gray(d, 0.0);
+            images::write_png(
+                path,
+                FloatImage {
+                    width: args.width,
+                    height: args.height,
+                    channels: 1,
+                    data: &gray,
+                },
+                BitDepth::Sixteen,
+            )?;
+        }
+    }
+    bar.finish_and_clear();
+    match sink {
+        Sink::Gif => {
+            let delay = (100 / args.fps).max(1) as u16;
+            let bytes = images::encode_gif(args.width, args.height, &gif_frames, delay)?;
+            output::write_atomic(&args.output, &bytes)?;
+        }
+        Sink::Mp4 => {
+            if let Some(enc) = mp4 {
+                enc.finish()?;
+            }
+        }
+        _ => {}
+    }
+    print_summary(
+        args,
+        &engine,
+        frames_total,
+        &stats,
+        render_time,
+        start.elapsed(),
+    );
+    Ok(Status::Success)
+}
+
+/// Turntable azimuths over the asset's range: a full circle without repeating the first
+/// frame when the range spans 360 degrees, else both ends included.
+pub fn turntable_azimuths(range: [f32; 2], n: u32) -> Vec<f32> {
+    let [lo, hi] = range;
+    let span = hi - lo;
+    (0..n)
+        .map(|i| {
+            if span >= 360.0 || n == 1 {
+                lo + span.min(360.0) * i as f32 / n as f32
+            } else {
+                lo + span * i as f32 / (n - 1) as f32
+            }
+        })
+        .collect()
+}
+
+fn write_frame(path: &Path, image: &Image, alpha: bool, depth: BitDepth) -> Result<()> {
+    let rgb;
+    let (channels, data) = if alpha {
+        (4, &image.rgba[..])
+    } else {
+        rgb = images::rgba_to_rgb(&image.rgba);
+        (3, &rgb[..])
+    };
+    images::write_png(
+        path,
+        FloatImage {
+            width: image.width,
+            height: image.height,
+            channels,
+            data,
+        },
+        depth,
+    )
+    .with_context(|| format!("could not write {}", path.display()))
+}
+
+fn print_summary(
+    args: &Args,
+    engine: &Engine,
+    frames: usize,
+    stats: &RenderStats,
+    render: Duration,
+    total: Duration,
+) {
+    let rays = stats.rays.max(1) as f64;
+    let steps = stats.steps.max(1) as f64;
+    println!(
+        "rendered {} ({}x{}, {} spp{}) in {} ({} total): {}rays/s, {:.1} samples/ray, skipped {:.1}% of steps by occupancy, {} distance jumps; {}",
+        args.output.display(),
+        args.width,
+        args.height,
+        args.spp,
+        if frames > 1 { format!(", {frames} frames") } else { String::new() },
+        duration(render),
+        duration(total),
+        progress::rate(stats.rays as f64, render),
+        stats.samples_evaluated as f64 / rays,
+        100.0 * stats.skipped_occupancy as f64 / steps,
+        stats.skipped_distance,
+        engine.name()
+    );
+}
+
+fn ensure_ffmpeg() -> Result<()> {
+    match std::process::Command::new("ffmpeg")
+        .arg("-version")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+    {
+        Ok(s) if s.success() => Ok(()),
+        _ => bail!(
+            "writing .mp4 needs ffmpeg on PATH, which was not found (install it, e.g. apt-get install ffmpeg, or write .gif / frames_%04d.png)"
+        ),
+    }
+}
+
+/// Frames piped as raw RGB into ffmpeg, which writes a temporary file renamed at the end.
+struct Mp4Writer {
+    child: std::process::Child,
+    tmp: PathBuf,
+    out: PathBuf,
+}
+
+impl Mp4Writer {
+    fn start(out: &Path, width: u32, height: u32, fps: u32) -> Result<Mp4Writer> {
+        let dir = out
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let tmp = dir.join(format!(".nerf-asset-{}.tmp.mp4", std::process::id()));
+        let child = std::process::Command::new("ffmpeg")
+            .args([
+                "-hide_banner",
+                "-loglevel",
+                "error",
+                "-y",
+                "-f",
+                "rawvideo",
+                "-pix_fmt",
+                "rgb24",
+            ])
+            .args([
+                "-s",
+                &format!("{width}x{height}"),
+                "-r",
+                &fps.to_string(),
+                "-i",
+                "-",
+            ])
+            // yuv420p needs even sizes: pad by one pixel when odd.
+            .args([
+                "-vf",
+                "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+                "-pix_fmt",
+                "yuv420p",
+                "-c:v",
+                "libx264",
+            ])
+            .arg(&tmp)
+            .stdin(std::process::Stdio::piped())
+            .spawn()
+            .context("could not start ffmpeg")?;
+        Ok(Mp4Writer {
+            child,
+            tmp,
+            out: out.to_path_buf(),
+        })
+    }
+
+    fn push(&mut self, rgba: &[f32]) -> Result<()> {
+        use std::io::Write;
+        let rgb: Vec<u8> = rgba
+            .chunks_exact(4)
+            .flat_map(|p| {
+                [
+                    images::quantize8(p[0]),
+                    images::quantize8(p[1]),
+                    images::quantize8(p[2]),
+                ]
+            })
+            .collect();
+        self.child
+            .stdin
+            .as_mut()
+            .context("ffmpeg stdin closed")?
+            .write_all(&rgb)
+            .context("ffmpeg stopped accepting frames")
+    }
+
+    fn finish(mut self) -> Result<()> {
+        drop(self.child.stdin.take());
+        let status = self.child.wait().context("waiting for ffmpeg")?;
+        if !status.success() {
+            let _ = std::fs::remove_file(&self.tmp);
+            bail!("{}: ffmpeg failed ({status})", self.out.display());
+        }
+        std::fs::rename(&self.tmp, &self.out)
+            .with_context(|| format!("could not write {}", self.out.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn turntable_covers_the_range() {
+        assert_eq!(
+            turntable_azimuths([0.0, 360.0], 4),
+            vec![0.0, 90.0, 180.0, 270.0]
+        );
+        assert_eq!(turntable_azimuths([10.0, 50.0], 3), vec![10.0, 30.0, 50.0]);
+        assert_eq!(turntable_azimuths([10.0, 50.0], 1), vec![10.0]);
+    }
+
+    #[test]
+    fn vec3_parsing() {
+        assert_eq!(parse_vec3("1,2,-3").unwrap(), [1.0, 2.0, -3.0]);
+        assert_eq!(parse_vec3("0.5 0.5 0.5").unwrap(), [0.5; 3]);
+        assert!(parse_vec3("1,2").is_err());
+        assert!(parse_vec3("1,x,2").is_err());
+        assert!(parse_vec3("1,inf,2").is_err());
+    }
+}

@@ -1,0 +1,386 @@
+//! The `nerf-asset` binary end to end on the committed fixtures: outputs, exit codes, one-line errors.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn fixture(name: &str) -> PathBuf {
+    root().join("fixtures").join(name)
+}
+
+struct Out {
+    code: i32,
+    stdout: String,
+    stderr: String,
+}
+
+fn run<I, S>(args: I) -> Out
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    let out = Command::new(env!("CARGO_BIN_EXE_nerf-asset"))
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("the binary runs");
+    Out {
+        code: out.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+/// A failure: exit 2 (unless told otherwise) and exactly one line on stderr containing `needle`.
+fn assert_one_line_failure(out: &Out, code: i32, needle: &str) {
+    assert_eq!(out.code, code, "stderr: {}", out.stderr);
+    let lines: Vec<&str> = out.stderr.lines().collect();
+    assert_eq!(
+        lines.len(),
+        1,
+        "expected one stderr line, got {:?}",
+        out.stderr
+    );
+    assert!(lines[0].starts_with("error: "), "{:?}", lines[0]);
+    assert!(
+        lines[0].contains(needle),
+        "stderr {:?} does not contain {needle:?}",
+        lines[0]
+    );
+    assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
+}
+
+fn json(out: &Out) -> Value {
+    serde_json::from_str(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", out.stdout))
+}
+
+#[test]
+fn inspect_reports_shapes_and_defaults() {
+    let f = fixture("valid/random-small.gltf");
+    let out = run([f.as_os_str()]);
+    assert_one_line_failure(&out, 2, "see --help");
+
+    let out = run(["inspect".as_ref(), f.as_os_str()]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    for needle in [
+        "8 levels x 256 entries x 4 features",
+        "32 -> 24 -> 16",
+        "36 -> 24 -> 24 -> 4",
+        "32 x 32 x 32 u8",
+        "16 x 16 x 16 u8",
+        "(default)",
+        "parse",
+        "decode",
+        "validate",
+    ] {
+        assert!(
+            out.stdout.contains(needle),
+            "{needle:?} missing:\n{}",
+            out.stdout
+        );
+    }
+
+    let out = run(["inspect".as_ref(), "--json".as_ref(), f.as_os_str()]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let v = json(&out);
+    let n = &v["nodes"][0];
+    assert_eq!(n["hash_grid"]["levels"], 8);
+    assert_eq!(n["hash_grid"]["table_size"], 256);
+    assert_eq!(n["spatial_mlp"]["sizes"], serde_json::json!([32, 24, 16]));
+    assert_eq!(n["camera"]["dist"]["value"], 2.0);
+    assert_eq!(n["camera"]["dist"]["default"], true);
+    assert_eq!(n["colour"]["gamma"]["value"], 2.2);
+    assert!(v["load_ms"]["decode"].as_f64().is_some());
+
+    let f = fixture("valid/all-optional.gltf");
+    let v = json(&run(["inspect".as_ref(), "--json".as_ref(), f.as_os_str()]));
+    let n = &v["nodes"][0];
+    assert_eq!(n["camera"]["dist"]["value"], 2.5);
+    assert_eq!(n["camera"]["dist"]["default"], false);
+    assert_eq!(
+        n["camera"]["lookat_xyz"]["value"],
+        serde_json::json!([0.0, 0.0, 0.1])
+    );
+    assert_eq!(
+        n["unknown_keys"],
+        serde_json::json!(["x_vendor_note", "x_vendor_params"])
+    );
+    assert_eq!(n["mesh"]["faces"], 6);
+}
+
+#[test]
+fn inspect_node_selection() {
+    let f = fixture("valid/no-optional.gltf");
+    let out = run([
+        "inspect".as_ref(),
+        "--node".as_ref(),
+        "0".as_ref(),
+        f.as_os_str(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let out = run([
+        "inspect".as_ref(),
+        "--node".as_ref(),
+        "3".as_ref(),
+        f.as_os_str(),
+    ]);
+    assert_one_line_failure(&out, 2, "--node 3");
+}
+
+#[test]
+fn validate_valid_fixtures_exit_zero() {
+    for name in [
+        "random-small.gltf",
+        "random-small.glb",
+        "all-optional.gltf",
+        "no-optional.gltf",
+    ] {
+        let f = fixture(&format!("valid/{name}"));
+        let out = run(["validate".as_ref(), f.as_os_str()]);
+        assert_eq!(out.code, 0, "{name}: {}{}", out.stdout, out.stderr);
+        assert!(out.stdout.contains("0 errors"), "{}", out.stdout);
+        let v = json(&run([
+            "validate".as_ref(),
+            "--json".as_ref(),
+            f.as_os_str(),
+        ]));
+        assert_eq!(v["issues"]["numErrors"], 0);
+    }
+    let f = fixture("valid/all-optional.gltf");
+    let v = json(&run([
+        "validate".as_ref(),
+        "--json".as_ref(),
+        f.as_os_str(),
+    ]));
+    let msgs = v["issues"]["messages"].as_array().unwrap();
+    assert!(msgs.iter().any(|m| m["code"] == "UNKNOWN_KEY"
+        && m["pointer"] == "/nodes/0/extensions/ADOBE_nerf_asset/x_vendor_note"));
+}
+
+#[test]
+fn hostile_files_give_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, &[u8]); 4] = [
+        ("empty.gltf", b""),
+        ("not-json.gltf", b"this is not json"),
+        ("truncated.glb", b"glTF\x02\x00\x00\x00\xff\x00\x00\x00"),
+        (
+            "no-extension.gltf",
+            br#"{"asset":{"version":"2.0"},"nodes":[{}]}"#,
+        ),
+    ];
+    for (name, bytes) in cases {
+        let f = dir.path().join(name);
+        std::fs::write(&f, bytes).unwrap();
+        for cmd in ["inspect", "render"] {
+            let mut args = vec![cmd.into(), f.clone().into_os_string()];
+            if cmd == "render" {
+                args.extend(["-o".into(), dir.path().join("x.png").into_os_string()]);
+            }
+            let out = run(&args);
+            assert_one_line_failure(&out, 2, name);
+        }
+        let out = run(["validate".as_ref(), f.as_os_str()]);
+        assert!(out.code == 1 || out.code == 2, "{name}: {}", out.code);
+        assert!(!out.stderr.contains("panicked"));
+    }
+    let out = run(["inspect", "/nonexistent/file.gltf"]);
+    assert_one_line_failure(&out, 2, "/nonexistent/file.gltf");
+    let out = run(["inspect".as_ref(), dir.path().as_os_str()]);
+    assert_one_line_failure(&out, 2, "directory");
+}
+
+#[test]
+fn convert_round_trips_and_refuses_to_overwrite() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = fixture("valid/all-optional.gltf");
+    let glb = dir.path().join("a.glb");
+    let out = run(["convert".as_ref(), src.as_os_str(), glb.as_os_str()]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(out.stdout.contains("wrote"), "{}", out.stdout);
+    assert_eq!(&std::fs::read(&glb).unwrap()[..4], b"glTF");
+
+    let back = dir.path().join("b.gltf");
+    let out = run(["convert".as_ref(), glb.as_os_str(), back.as_os_str()]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    // Every reported field survives .gltf -> .glb -> .gltf.
+    let strip = |mut v: Value| {
+        for k in ["file", "size", "container", "load_ms"] {
+            v.as_object_mut().unwrap().remove(k);
+        }
+        v
+    };
+    let a = strip(json(&run([
+        "inspect".as_ref(),
+        "--json".as_ref(),
+        src.as_os_str(),
+    ])));
+    let b = strip(json(&run([
+        "inspect".as_ref(),
+        "--json".as_ref(),
+        back.as_os_str(),
+    ])));
+    assert_eq!(a, b);
+
+    // An existing output is kept unless --force; the input is never overwritten.
+    let before = std::fs::read(&glb).unwrap();
+    let out = run(["convert".as_ref(), back.as_os_str(), glb.as_os_str()]);
+    assert_one_line_failure(&out, 2, "--force");
+    assert_eq!(std::fs::read(&glb).unwrap(), before);
+    let out = run([
+        "convert".as_ref(),
+        glb.as_os_str(),
+        glb.as_os_str(),
+        "--force".as_ref(),
+    ]);
+    assert_one_line_failure(&out, 2, "input");
+    let out = run([
+        "convert".as_ref(),
+        back.as_os_str(),
+        glb.as_os_str(),
+        "--force".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+
+    let out = run([
+        "convert".as_ref(),
+        src.as_os_str(),
+        dir.path().join("x.obj").as_os_str(),
+    ]);
+    assert_one_line_failure(&out, 2, ".obj");
+    // No temporary files are left behind.
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn render_writes_png_and_depth() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = fixture("valid/random-small.gltf");
+    let png = dir.path().join("r.png");
+    let depth = dir.path().join("d.png");
+    let out = run([
+        "render".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        png.as_os_str(),
+        "--width".as_ref(),
+        "12".as_ref(),
+        "--height".as_ref(),
+        "8".as_ref(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+        "--depth".as_ref(),
+        depth.as_os_str(),
+        "--bit-depth".as_ref(),
+        "16".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(out.stdout.contains("rays/s"), "{}", out.stdout);
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+    let reader = dec.read_info().unwrap();
+    let info = reader.info();
+    assert_eq!((info.width, info.height), (12, 8));
+    assert_eq!(info.bit_depth, png::BitDepth::Sixteen);
+    assert!(info.srgb.is_some());
+    assert!(depth.exists());
+
+    let out = run([
+        "render".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        png.as_os_str(),
+        "--width".as_ref(),
+        "4".as_ref(),
+        "--height".as_ref(),
+        "4".as_ref(),
+    ]);
+    assert_one_line_failure(&out, 2, "--force");
+    let out = run([
+        "render".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        dir.path().join("y.png").as_os_str(),
+        "--spp".as_ref(),
+        "2".as_ref(),
+    ]);
+    assert_one_line_failure(&out, 2, "--spp");
+    let out = run([
+        "render".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        dir.path().join("y.gif").as_os_str(),
+    ]);
+    assert_one_line_failure(&out, 2, "--turntable");
+}
+
+#[test]
+fn turntable_writes_every_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = fixture("valid/no-optional.gltf");
+    let pattern = dir.path().join("frames_%04d.png");
+    let out = run([
+        "render".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        pattern.as_os_str(),
+        "--turntable".as_ref(),
+        "3".as_ref(),
+        "--width".as_ref(),
+        "6".as_ref(),
+        "--height".as_ref(),
+        "6".as_ref(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    for i in 0..3 {
+        assert!(dir.path().join(format!("frames_{i:04}.png")).exists());
+    }
+    let gif = dir.path().join("t.gif");
+    let out = run([
+        "render".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        gif.as_os_str(),
+        "--turntable".as_ref(),
+        "2".as_ref(),
+        "--width".as_ref(),
+        "6".as_ref(),
+        "--height".as_ref(),
+        "6".as_ref(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert_eq!(&std::fs::read(&gif).unwrap()[..3], b"GIF");
+}
+
+#[test]
+fn bad_arguments_are_one_line() {
+    assert_one_line_failure(&run(["frobnicate"]), 2, "frobnicate");
+    let f = fixture("valid/no-optional.gltf");
+    let out = run(["inspect".as_ref(), f.as_os_str(), "--bogus".as_ref()]);
+    assert_one_line_failure(&out, 2, "--bogus");
+    let out = run([
+        "render".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        "x.png".as_ref(),
+        "--lookat".as_ref(),
+        "1,2".as_ref(),
+    ]);
+    assert_one_line_failure(&out, 2, "--lookat");
+    let out = run(["--help"]);
+    assert_eq!(out.code, 0);
+    assert!(out.stdout.contains("inspect"));
+}
