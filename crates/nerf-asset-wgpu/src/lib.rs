@@ -1,1 +1,432 @@
-//! `nerf-asset-wgpu`: the GPU backend (wgpu, WGSL compute). Placeholder until issue 5 lands.
+//! `nerf-asset-wgpu`: the GPU backend of nerf-asset (wgpu, WGSL compute kernels).
+//!
+//! What it is for: [`Wgpu`] implements [`nerf_asset_core::Backend`] with one WGSL module
+//! (`src/shaders/nerf.wgsl`) holding a kernel per stage (hash indices, encoding, spatial and
+//! view-dependent MLPs, density-grid nodes, occupancy) and the full renderer of SEMANTICS.md
+//! sections 9-11. Each kernel transcribes core's scalar reference functions in the same
+//! operation order, so results agree with the CPU backend within SEMANTICS.md section 14.
+//! What it is not: it does no file I/O, makes no convention decisions of its own (those live
+//! in core's [`Model`]) and never depends on the CPU backend.
+//!
+//! Design notes:
+//! - The f16 table is uploaded as packed u32 words and decoded with `unpack2x16float` (no
+//!   `shader-f16` requirement); the u8 grids are packed four per word.
+//! - The device is created with the adapter's own limits (a 512^3 density grid is exactly the
+//!   default 128 MiB binding limit); assets beyond them fail with [`BackendError::DeviceLimit`].
+//! - Shapes come from the model: the shader's private arrays are sized by a width bucket
+//!   ([`pipelines::WIDTH_BUCKETS`]), compiled once per backend instance and bucket.
+//! - Large batches and images are split into launches that fit the buffer limits, and each
+//!   launch uses a 2D workgroup grid (65535 per dimension).
+
+pub mod context;
+mod dispatch;
+pub mod layout;
+pub mod pipelines;
+mod render;
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use glam::Vec3;
+use nerf_asset_core::{Backend, BackendError, Camera, Image, Model, RenderOptions};
+use wgpu::util::DeviceExt;
+
+use context::Gpu;
+pub use context::{adapters, AdapterSummary, WgpuOptions};
+use dispatch::launch;
+use layout::{JobParams, ModelParams};
+use pipelines::{Kernels, Layouts, Stage};
+pub use render::RenderTiming;
+
+/// Items per launch for the stage probes (bounded further by the buffer limits).
+const MAX_BATCH: usize = 1 << 20;
+
+/// State shared by a backend and every model it prepared.
+struct Shared {
+    gpu: Gpu,
+    layouts: Layouts,
+    kernels: Mutex<HashMap<u32, Arc<Kernels>>>,
+}
+
+/// The wgpu backend: one device, its pipelines, and the models prepared on it. Cheap to clone.
+#[derive(Clone)]
+pub struct Wgpu {
+    shared: Arc<Shared>,
+}
+
+impl std::fmt::Debug for Wgpu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Wgpu({})", self.name())
+    }
+}
+
+/// A model uploaded to the device: buffers, the model bind group and its kernels.
+pub struct WgpuModel {
+    shared: Arc<Shared>,
+    kernels: Arc<Kernels>,
+    bind: wgpu::BindGroup,
+    levels: usize,
+    features: usize,
+    spatial_out: usize,
+    vdep_out: usize,
+    n_feat: usize,
+    width: u32,
+    /// Keeps the model buffers alive as long as the bind group.
+    _buffers: Vec<wgpu::Buffer>,
+}
+
+impl std::fmt::Debug for WgpuModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WgpuModel")
+            .field("levels", &self.levels)
+            .field("features", &self.features)
+            .field("width_bucket", &self.width)
+            .finish()
+    }
+}
+
+impl Wgpu {
+    /// The default adapter (high performance), or the one `NERF_ASSET_ADAPTER` names.
+    pub fn new() -> Result<Wgpu, BackendError> {
+        Wgpu::with_options(&WgpuOptions::default())
+    }
+
+    pub fn with_options(opts: &WgpuOptions) -> Result<Wgpu, BackendError> {
+        let gpu = Gpu::new(opts)?;
+        let layouts = Layouts::new(&gpu.device);
+        Ok(Wgpu {
+            shared: Arc::new(Shared {
+                gpu,
+                layouts,
+                kernels: Mutex::new(HashMap::new()),
+            }),
+        })
+    }
+
+    /// The adapter this backend runs on.
+    pub fn adapter(&self) -> &AdapterSummary {
+        &self.shared.gpu.adapter
+    }
+
+    /// The device limits in force (the adapter's own).
+    pub fn limits(&self) -> &wgpu::Limits {
+        &self.shared.gpu.limits
+    }
+
+    /// Whether GPU timestamp queries are available (see [`Wgpu::render_timed`]).
+    pub fn has_timestamps(&self) -> bool {
+        self.shared.gpu.timestamps
+    }
+
+    fn kernels(&self, width: u32) -> Result<Arc<Kernels>, BackendError> {
+        let mut map = self
+            .shared
+            .kernels
+            .lock()
+            .map_err(|_| BackendError::Other("kernel cache poisoned".into()))?;
+        if let Some(k) = map.get(&width) {
+            return Ok(k.clone());
+        }
+        let k = Arc::new(Kernels::new(&self.shared.gpu, width)?);
+        map.insert(width, k.clone());
+        Ok(k)
+    }
+
+    fn check_binding(&self, what: &'static str, bytes: u64) -> Result<(), BackendError> {
+        let l = &self.shared.gpu.limits;
+        let max = (l.max_storage_buffer_binding_size as u64).min(l.max_buffer_size);
+        if bytes > max {
+            return Err(BackendError::DeviceLimit {
+                limit: what,
+                requested: bytes,
+                maximum: max,
+            });
+        }
+        Ok(())
+    }
+
+    /// Renders and reports the wall and GPU (timestamp-query) time of the compute passes.
+    pub fn render_timed(
+        &self,
+        m: &WgpuModel,
+        camera: &Camera,
+        options: &RenderOptions,
+    ) -> Result<(Image, RenderTiming), BackendError> {
+        render::render(m, camera, options)
+    }
+
+    /// Raw spatial output like [`Backend::spatial`], plus the summed GPU time of the launches.
+    pub fn spatial_timed(
+        &self,
+        m: &WgpuModel,
+        pts: &[Vec3],
+    ) -> Result<(Vec<f32>, Option<f64>), BackendError> {
+        point_stage(m, Stage::Spatial, pts, m.spatial_out, 0)
+            .map(|(w, ns)| (w.into_iter().map(f32::from_bits).collect(), ns))
+    }
+}
+
+fn max_items(m: &WgpuModel, words_per_item: usize) -> usize {
+    let limit = m.shared.gpu.limits.max_storage_buffer_binding_size as usize;
+    (limit / 4 / words_per_item.max(1)).clamp(1, MAX_BATCH)
+}
+
+fn flat_points(pts: &[Vec3]) -> Vec<f32> {
+    pts.iter().flat_map(|p| p.to_array()).collect()
+}
+
+/// Runs a per-point stage over `pts` in launches, `stride` output words per point.
+fn point_stage(
+    m: &WgpuModel,
+    stage: Stage,
+    pts: &[Vec3],
+    stride: usize,
+    level: u32,
+) -> Result<(Vec<u32>, Option<f64>), BackendError> {
+    let mut out = Vec::with_capacity(pts.len() * stride);
+    let mut gpu_ns: Option<f64> = None;
+    for chunk in pts.chunks(max_items(m, stride.max(3))) {
+        let job = JobParams {
+            count: chunk.len() as u32,
+            level,
+            ..Default::default()
+        };
+        let r = launch(
+            m,
+            stage,
+            job,
+            &flat_points(chunk),
+            chunk.len() * stride,
+            false,
+        )?;
+        out.extend_from_slice(&r.output);
+        if let Some(ns) = r.gpu_ns {
+            *gpu_ns.get_or_insert(0.0) += ns;
+        }
+    }
+    Ok((out, gpu_ns))
+}
+
+fn to_f32(words: Vec<u32>) -> Vec<f32> {
+    words.into_iter().map(f32::from_bits).collect()
+}
+
+impl Backend for Wgpu {
+    type Model = WgpuModel;
+
+    fn name(&self) -> String {
+        format!("wgpu: {}", self.adapter().describe())
+    }
+
+    fn prepare(&self, model: &Model) -> Result<WgpuModel, BackendError> {
+        let width = layout::max_width(model);
+        let bucket = pipelines::bucket_for(width).ok_or(BackendError::DeviceLimit {
+            limit: "widest MLP layer, encoding or vdep input",
+            requested: width as u64,
+            maximum: *pipelines::WIDTH_BUCKETS.last().unwrap_or(&0) as u64,
+        })?;
+        let elements = (model.levels * model.table_size * model.features) as u64;
+        if elements >= 1 << 31 {
+            return Err(BackendError::DeviceLimit {
+                limit: "hash table elements (u32 indexing)",
+                requested: elements,
+                maximum: (1 << 31) - 1,
+            });
+        }
+        for g in [&model.density, &model.distance] {
+            let n = g.shape.iter().map(|&s| s as u64).product::<u64>();
+            if n > u32::MAX as u64 {
+                return Err(BackendError::DeviceLimit {
+                    limit: "grid nodes (u32 indexing)",
+                    requested: n,
+                    maximum: u32::MAX as u64,
+                });
+            }
+        }
+        let table = layout::pack_f16(&model.table);
+        let (mut weights, meta) = layout::pack_network(model);
+        if weights.is_empty() {
+            weights.push(0.0);
+        }
+        let density = layout::pack_u8(&model.density.data);
+        let distance = layout::pack_u8(&model.distance.data);
+        self.check_binding(
+            "max_storage_buffer_binding_size (hash table)",
+            table.len() as u64 * 4,
+        )?;
+        self.check_binding(
+            "max_storage_buffer_binding_size (MLP weights)",
+            weights.len() as u64 * 4,
+        )?;
+        self.check_binding(
+            "max_storage_buffer_binding_size (density grid)",
+            density.len() as u64 * 4,
+        )?;
+        self.check_binding(
+            "max_storage_buffer_binding_size (distance grid)",
+            distance.len() as u64 * 4,
+        )?;
+        let kernels = self.kernels(bucket)?;
+        let params = ModelParams::new(model);
+        let gpu = &self.shared.gpu;
+        let device = &gpu.device;
+        let (bind, buffers) = gpu.scoped("uploading the model", || {
+            let storage = |label: &str, bytes: &[u8]| {
+                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents: bytes,
+                    usage: wgpu::BufferUsages::STORAGE,
+                })
+            };
+            let buffers = vec![
+                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("params"),
+                    contents: bytemuck::bytes_of(&params),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                }),
+                storage("hash table", bytemuck::cast_slice(&table)),
+                storage("weights", bytemuck::cast_slice(&weights)),
+                storage("meta", bytemuck::cast_slice(&meta)),
+                storage("density grid", bytemuck::cast_slice(&density)),
+                storage("distance grid", bytemuck::cast_slice(&distance)),
+            ];
+            let entries: Vec<wgpu::BindGroupEntry> = buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: b.as_entire_binding(),
+                })
+                .collect();
+            let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("nerf model"),
+                layout: &self.shared.layouts.model,
+                entries: &entries,
+            });
+            (bind, buffers)
+        })?;
+        gpu.wait("uploading the model")?;
+        Ok(WgpuModel {
+            shared: self.shared.clone(),
+            kernels,
+            bind,
+            levels: model.levels,
+            features: model.features,
+            spatial_out: model.spatial_outputs(),
+            vdep_out: model.vdep_outputs(),
+            n_feat: model.n_spatial_features,
+            width: bucket,
+            _buffers: buffers,
+        })
+    }
+
+    fn render(
+        &self,
+        m: &WgpuModel,
+        camera: &Camera,
+        options: &RenderOptions,
+    ) -> Result<Image, BackendError> {
+        render::render(m, camera, options).map(|(img, _)| img)
+    }
+
+    fn hash_indices(
+        &self,
+        m: &WgpuModel,
+        pts: &[Vec3],
+        level: usize,
+    ) -> Result<Vec<[u32; 8]>, BackendError> {
+        if level >= m.levels {
+            return Err(BackendError::InvalidInput(format!(
+                "level {level} out of range: the model has {} levels",
+                m.levels
+            )));
+        }
+        let (w, _) = point_stage(m, Stage::HashIndices, pts, 8, level as u32)?;
+        Ok(w.chunks_exact(8)
+            .map(|c| {
+                let mut a = [0u32; 8];
+                a.copy_from_slice(c);
+                a
+            })
+            .collect())
+    }
+
+    fn encode(&self, m: &WgpuModel, pts: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+        point_stage(m, Stage::Encode, pts, m.levels * m.features, 0).map(|(w, _)| to_f32(w))
+    }
+
+    fn spatial(&self, m: &WgpuModel, pts: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+        self.spatial_timed(m, pts).map(|(v, _)| v)
+    }
+
+    fn view(&self, m: &WgpuModel, feats: &[f32], dirs: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+        let nf = m.n_feat;
+        if feats.len() != dirs.len() * nf {
+            return Err(BackendError::InvalidInput(format!(
+                "view: {} feature values for {} directions, expected {} per direction",
+                feats.len(),
+                dirs.len(),
+                nf
+            )));
+        }
+        let mut out = Vec::with_capacity(dirs.len() * m.vdep_out);
+        let per = max_items(m, m.vdep_out.max(nf + 3));
+        for (ci, dchunk) in dirs.chunks(per).enumerate() {
+            let start = ci * per;
+            let mut input = feats[start * nf..(start + dchunk.len()) * nf].to_vec();
+            let aux = input.len() as u32;
+            input.extend(flat_points(dchunk));
+            let job = JobParams {
+                count: dchunk.len() as u32,
+                aux,
+                ..Default::default()
+            };
+            let r = launch(
+                m,
+                Stage::View,
+                job,
+                &input,
+                dchunk.len() * m.vdep_out,
+                false,
+            )?;
+            out.extend(r.output.into_iter().map(f32::from_bits));
+        }
+        Ok(out)
+    }
+
+    fn density_nodes(&self, m: &WgpuModel, shape: [usize; 3]) -> Result<Vec<f32>, BackendError> {
+        let total = shape.iter().map(|&s| s as u64).product::<u64>();
+        if total > u32::MAX as u64 {
+            return Err(BackendError::DeviceLimit {
+                limit: "density grid nodes (u32 indexing)",
+                requested: total,
+                maximum: u32::MAX as u64,
+            });
+        }
+        let total = total as usize;
+        let mut out = Vec::with_capacity(total);
+        let per = max_items(m, 1);
+        let mut offset = 0usize;
+        while offset < total {
+            let count = per.min(total - offset);
+            let job = JobParams {
+                count: count as u32,
+                offset: offset as u32,
+                shape: [shape[0] as u32, shape[1] as u32, shape[2] as u32, 0],
+                ..Default::default()
+            };
+            let r = launch(m, Stage::DensityNodes, job, &[], count, false)?;
+            out.extend(r.output.into_iter().map(f32::from_bits));
+            offset += count;
+        }
+        Ok(out)
+    }
+
+    fn occupancy(&self, m: &WgpuModel, pts: &[Vec3]) -> Result<Vec<bool>, BackendError> {
+        point_stage(m, Stage::Occupancy, pts, 1, 0)
+            .map(|(w, _)| w.into_iter().map(|x| x != 0).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests;

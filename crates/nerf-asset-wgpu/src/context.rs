@@ -1,0 +1,222 @@
+//! Adapter discovery and the device: instance creation, the adapter's own limits, device-lost
+//! tracking and error scopes that turn wgpu errors into [`BackendError`]s instead of panics.
+
+use std::sync::{Arc, Mutex};
+
+use nerf_asset_core::BackendError;
+
+/// What wgpu reports about one adapter (`nerf-asset adapters`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AdapterSummary {
+    pub name: String,
+    /// Graphics API: Vulkan, Metal, Dx12, Gl, ...
+    pub backend: String,
+    pub driver: String,
+    pub driver_info: String,
+    /// DiscreteGpu, IntegratedGpu, VirtualGpu, Cpu, Other.
+    pub device_type: String,
+}
+
+impl AdapterSummary {
+    pub fn from_info(info: &wgpu::AdapterInfo) -> AdapterSummary {
+        AdapterSummary {
+            name: info.name.clone(),
+            backend: format!("{:?}", info.backend),
+            driver: info.driver.clone(),
+            driver_info: info.driver_info.clone(),
+            device_type: format!("{:?}", info.device_type),
+        }
+    }
+
+    /// One line: `name (backend, driver driver_info, device type)`.
+    pub fn describe(&self) -> String {
+        let driver = [self.driver.as_str(), self.driver_info.as_str()]
+            .iter()
+            .filter(|s| !s.is_empty())
+            .copied()
+            .collect::<Vec<_>>()
+            .join(" ");
+        format!(
+            "{} ({}, {}, {})",
+            self.name,
+            self.backend,
+            if driver.is_empty() {
+                "unknown driver"
+            } else {
+                &driver
+            },
+            self.device_type
+        )
+    }
+}
+
+/// How to pick an adapter.
+#[derive(Debug, Clone, Default)]
+pub struct WgpuOptions {
+    /// Substring (case-insensitive) the adapter name must contain; `NERF_ASSET_ADAPTER` when unset.
+    pub adapter_name: Option<String>,
+    /// Restrict to these graphics APIs (default: `WGPU_BACKEND` from the environment, else all).
+    pub backends: Option<wgpu::Backends>,
+}
+
+fn instance(backends: Option<wgpu::Backends>) -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    if let Some(b) = backends {
+        desc.backends = b;
+    }
+    wgpu::Instance::new(desc)
+}
+
+/// Every adapter wgpu can see, in enumeration order.
+pub fn adapters() -> Vec<AdapterSummary> {
+    let inst = instance(None);
+    pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()))
+        .iter()
+        .map(|a| AdapterSummary::from_info(&a.get_info()))
+        .collect()
+}
+
+/// The device and what the backend needs to know about it.
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter: AdapterSummary,
+    pub limits: wgpu::Limits,
+    pub timestamps: bool,
+    /// Set by the device-lost callback; checked before and after each submission.
+    lost: Arc<Mutex<Option<String>>>,
+    /// Errors nobody captured in a scope (kept instead of wgpu's default panic).
+    uncaptured: Arc<Mutex<Vec<String>>>,
+}
+
+impl std::fmt::Debug for Gpu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Gpu")
+            .field("adapter", &self.adapter)
+            .finish()
+    }
+}
+
+impl Gpu {
+    pub fn new(opts: &WgpuOptions) -> Result<Gpu, BackendError> {
+        let inst = instance(opts.backends);
+        let wanted = opts
+            .adapter_name
+            .clone()
+            .or_else(|| std::env::var("NERF_ASSET_ADAPTER").ok())
+            .filter(|s| !s.is_empty());
+        let adapter = match &wanted {
+            Some(name) => {
+                let all = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
+                let seen: Vec<String> = all.iter().map(|a| a.get_info().name).collect();
+                all.into_iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(&name.to_lowercase()))
+                    .ok_or_else(|| {
+                        BackendError::NoAdapter(format!(
+                            "no adapter name contains {name:?}; adapters seen: {seen:?}"
+                        ))
+                    })?
+            }
+            None => pollster::block_on(inst.request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: None,
+                apply_limit_buckets: false,
+            }))
+            .map_err(|e| {
+                BackendError::NoAdapter(format!(
+                    "{e} (on Linux without a GPU, install Mesa's lavapipe: apt-get install mesa-vulkan-drivers)"
+                ))
+            })?,
+        };
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let mut required_features = wgpu::Features::empty();
+        if timestamps {
+            required_features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("nerf-asset"),
+            required_features,
+            // The adapter's own limits: the default 128 MiB binding limit is exactly one 512^3
+            // density grid, and larger tables need more.
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| {
+            BackendError::NoAdapter(format!("{}: request_device failed: {e}", info.name))
+        })?;
+        let lost = Arc::new(Mutex::new(None));
+        let lost_cb = lost.clone();
+        device.set_device_lost_callback(move |reason, msg| {
+            if let Ok(mut l) = lost_cb.lock() {
+                *l = Some(format!("{reason:?}: {msg}"));
+            }
+        });
+        let uncaptured = Arc::new(Mutex::new(Vec::new()));
+        let unc = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut u) = unc.lock() {
+                u.push(e.to_string());
+            }
+        }));
+        Ok(Gpu {
+            device,
+            queue,
+            adapter: AdapterSummary::from_info(&info),
+            limits,
+            timestamps,
+            lost,
+            uncaptured,
+        })
+    }
+
+    /// Fails with [`BackendError::DeviceLost`] once the device is gone.
+    pub fn check_lost(&self) -> Result<(), BackendError> {
+        match self.lost.lock().ok().and_then(|l| l.clone()) {
+            Some(msg) => Err(BackendError::DeviceLost(format!(
+                "{}: {msg}",
+                self.adapter.name
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    /// Runs `f` inside out-of-memory and validation error scopes; an error becomes a
+    /// [`BackendError`] naming `what`.
+    pub fn scoped<T>(&self, what: &str, f: impl FnOnce() -> T) -> Result<T, BackendError> {
+        self.check_lost()?;
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = f();
+        let val_err = pollster::block_on(val.pop());
+        let oom_err = pollster::block_on(oom.pop());
+        if let Some(e) = oom_err {
+            return Err(BackendError::OutOfMemory(format!("{what}: {e}")));
+        }
+        if let Some(e) = val_err {
+            self.check_lost()?;
+            return Err(BackendError::Other(format!("{what}: {e}")));
+        }
+        Ok(out)
+    }
+
+    /// Waits for all submitted work; device loss and uncaptured errors become errors.
+    pub fn wait(&self, what: &str) -> Result<(), BackendError> {
+        let r = self.device.poll(wgpu::PollType::wait_indefinitely());
+        self.check_lost()?;
+        if let Err(e) = r {
+            return Err(BackendError::DeviceLost(format!("{what}: {e}")));
+        }
+        let errs: Vec<String> = self
+            .uncaptured
+            .lock()
+            .map(|mut u| std::mem::take(&mut *u))
+            .unwrap_or_default();
+        if !errs.is_empty() {
+            return Err(BackendError::Other(format!("{what}: {}", errs.join("; "))));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,189 @@
+//! Host-side mirrors of the WGSL uniform structs and the packing of model data into words.
+//!
+//! The table is f16 packed two per u32 word (decoded with `unpack2x16float`, so no
+//! `shader-f16` feature is needed); the u8 grids are packed four per word (a 512^3 density
+//! grid is exactly 128 MiB, the default binding limit).
+
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+use nerf_asset_core::{
+    reference, ColorMode, DirEncoding, FeatureActivation, GridAlign, GridMode, GridOrder, Model,
+    Warp,
+};
+
+/// Mirror of `struct Params` in nerf.wgsl (per model).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct ModelParams {
+    pub levels: u32,
+    pub table_size: u32,
+    pub features: u32,
+    pub table_pow2: u32,
+    pub grid_mode: u32,
+    pub warp: u32,
+    pub feature_act: u32,
+    pub dir_enc: u32,
+    pub dir_pi: u32,
+    pub color_mode: u32,
+    pub grid_order: u32,
+    pub grid_align: u32,
+    pub n_spatial: u32,
+    pub n_vdep: u32,
+    pub n_feat: u32,
+    pub freqs: u32,
+    pub split: u32,
+    pub q_tau: u32,
+    pub spatial_out: u32,
+    pub vdep_out: u32,
+    pub dens_shape: [u32; 4],
+    pub dist_shape: [u32; 4],
+    pub bbox_min: [f32; 4],
+    pub bbox_max: [f32; 4],
+    pub scal: [f32; 4],
+}
+
+/// Mirror of `struct Job` in nerf.wgsl (per dispatch).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct JobParams {
+    pub count: u32,
+    pub offset: u32,
+    pub level: u32,
+    pub flags: u32,
+    pub width: u32,
+    pub height: u32,
+    pub spp_side: u32,
+    pub aux: u32,
+    pub shape: [u32; 4],
+    pub eye: [f32; 4],
+    pub forward: [f32; 4],
+    pub right: [f32; 4],
+    pub up: [f32; 4],
+    pub background: [f32; 4],
+    pub tone: [f32; 4],
+}
+
+fn v4(v: Vec3, w: f32) -> [f32; 4] {
+    [v.x, v.y, v.z, w]
+}
+
+fn shape4(s: [usize; 3]) -> [u32; 4] {
+    [s[0] as u32, s[1] as u32, s[2] as u32, 0]
+}
+
+impl ModelParams {
+    pub fn new(m: &Model) -> ModelParams {
+        let c = &m.conventions;
+        ModelParams {
+            levels: m.levels as u32,
+            table_size: m.table_size as u32,
+            features: m.features as u32,
+            table_pow2: (m.table_size as u32).is_power_of_two() as u32,
+            grid_mode: (c.grid_mode == GridMode::Tcnn) as u32,
+            warp: (c.warp == Warp::Bbox) as u32,
+            feature_act: (c.feature_activation == FeatureActivation::Sigmoid) as u32,
+            dir_enc: (c.dir_encoding == DirEncoding::Interleaved) as u32,
+            dir_pi: c.dir_pi as u32,
+            color_mode: match c.color_mode {
+                ColorMode::Additive => 0,
+                ColorMode::LogitSum => 1,
+                ColorMode::Deferred => 2,
+            },
+            grid_order: (c.grid_order == GridOrder::F) as u32,
+            grid_align: (c.grid_align == GridAlign::Cell) as u32,
+            n_spatial: m.spatial.len() as u32,
+            n_vdep: m.vdep.len() as u32,
+            n_feat: m.n_spatial_features as u32,
+            freqs: m.viewdir_pos_freq as u32,
+            split: m.split_diffuse_vdep as u32,
+            q_tau: m.q_tau,
+            spatial_out: m.spatial_outputs() as u32,
+            vdep_out: m.vdep_outputs() as u32,
+            dens_shape: shape4(m.density.shape),
+            dist_shape: shape4(m.distance.shape),
+            bbox_min: v4(m.bbox_min, m.warp_bound),
+            bbox_max: v4(m.bbox_max, m.dt),
+            scal: [m.distance.max, m.distance_spacing, m.density.max, 0.0],
+        }
+    }
+}
+
+/// f16 values two per word, element `e` in the low half when `e` is even.
+pub fn pack_f16(table: &[half::f16]) -> Vec<u32> {
+    table
+        .chunks(2)
+        .map(|c| c[0].to_bits() as u32 | (c.get(1).map_or(0, |h| h.to_bits() as u32) << 16))
+        .collect()
+}
+
+/// u8 values four per word, little-endian within the word. At least one word.
+pub fn pack_u8(data: &[u8]) -> Vec<u32> {
+    let mut out: Vec<u32> = data
+        .chunks(4)
+        .map(|c| {
+            let mut b = [0u8; 4];
+            b[..c.len()].copy_from_slice(c);
+            u32::from_le_bytes(b)
+        })
+        .collect();
+    if out.is_empty() {
+        out.push(0);
+    }
+    out
+}
+
+/// All layer weights and biases (spatial then vdep) in one array, plus the meta words:
+/// `res[L]`, `dense[L]`, then per layer `n_in, n_out, w_off, b_off`.
+pub fn pack_network(m: &Model) -> (Vec<f32>, Vec<u32>) {
+    let mut weights = Vec::new();
+    let mut meta: Vec<u32> = m.res.clone();
+    meta.extend(m.res.iter().map(|&r| {
+        reference::level_is_dense(m.conventions.grid_mode, r, m.table_size as u32) as u32
+    }));
+    for layer in m.spatial.iter().chain(m.vdep.iter()) {
+        let w_off = weights.len() as u32;
+        weights.extend_from_slice(&layer.w);
+        let b_off = weights.len() as u32;
+        weights.extend_from_slice(&layer.b);
+        meta.extend([layer.n_in as u32, layer.n_out as u32, w_off, b_off]);
+    }
+    (weights, meta)
+}
+
+/// The widest private vector a model needs: encoding, every layer, the vdep input.
+pub fn max_width(m: &Model) -> usize {
+    let layers = m.spatial.iter().chain(m.vdep.iter());
+    layers
+        .flat_map(|l| [l.n_in, l.n_out])
+        .chain([
+            m.encoded_len(),
+            m.n_spatial_features + 6 * m.viewdir_pos_freq,
+        ])
+        .max()
+        .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uniform_structs_are_16_byte_multiples() {
+        assert_eq!(std::mem::size_of::<ModelParams>() % 16, 0);
+        assert_eq!(std::mem::size_of::<ModelParams>(), 80 + 5 * 16);
+        assert_eq!(std::mem::size_of::<JobParams>(), 48 + 6 * 16);
+    }
+
+    #[test]
+    fn packing_is_little_endian_halves_and_bytes() {
+        let t = [
+            half::f16::from_f32(1.0),
+            half::f16::from_f32(-2.0),
+            half::f16::from_f32(0.5),
+        ];
+        let w = pack_f16(&t);
+        assert_eq!(w, vec![0x3c00 | (0xc000 << 16), 0x3800]);
+        assert_eq!(pack_u8(&[1, 2, 3, 4, 5]), vec![0x0403_0201, 5]);
+        assert_eq!(pack_u8(&[]), vec![0]);
+    }
+}

@@ -1,0 +1,639 @@
+// Every stage of SEMANTICS.md as WGSL compute kernels. Each function transcribes the scalar
+// reference in nerf-asset-core (reference.rs, model.rs) in the same operation order, so that
+// the CPU and this backend agree within SEMANTICS.md section 14.
+//
+// `MAXW` is substituted by the host (pipelines.rs): the widest vector any layer, the encoding
+// or the vdep input needs, rounded up to a bucket, so private arrays fit every asset shape.
+
+const MAXW: u32 = {{MAXW}}u;
+const WG: u32 = 64u;
+const BIG: f32 = 3.0e38;
+
+// Per-model constants (layout mirrored by `ModelParams` in layout.rs).
+struct Params {
+    levels: u32,
+    table_size: u32,
+    features: u32,
+    table_pow2: u32,
+    grid_mode: u32,      // 0 uniform_hash, 1 tcnn
+    warp: u32,           // 0 bound, 1 bbox
+    feature_act: u32,    // 0 none, 1 sigmoid
+    dir_enc: u32,        // 0 sin3cos3, 1 interleaved
+    dir_pi: u32,
+    color_mode: u32,     // 0 additive, 1 logit_sum, 2 deferred
+    grid_order: u32,     // 0 c, 1 f
+    grid_align: u32,     // 0 node, 1 cell
+    n_spatial: u32,      // spatial layer count
+    n_vdep: u32,         // vdep layer count
+    n_feat: u32,         // spatial outputs - 4
+    freqs: u32,          // viewdir_pos_freq
+    split: u32,          // split_diffuse_vdep
+    q_tau: u32,
+    spatial_out: u32,
+    vdep_out: u32,
+    dens_shape: vec4<u32>,
+    dist_shape: vec4<u32>,
+    bbox_min: vec4<f32>, // w: warp_bound
+    bbox_max: vec4<f32>, // w: dt
+    scal: vec4<f32>,     // x: distance_max, y: distance spacing m, z: density_max
+}
+
+// Per-dispatch values (layout mirrored by `JobParams` in layout.rs).
+struct Job {
+    count: u32,          // items in this dispatch
+    offset: u32,         // global index of item 0 (render: first pixel of the tile)
+    level: u32,          // hash_indices: level
+    flags: u32,          // render: bit 0 distance skip, bit 1 occupancy skip
+    width: u32,
+    height: u32,
+    spp_side: u32,
+    aux: u32,            // view: offset of the directions in `input`
+    shape: vec4<u32>,    // density_nodes: grid shape
+    eye: vec4<f32>,      // w: tan(fov / 2)
+    forward: vec4<f32>,
+    right: vec4<f32>,
+    up: vec4<f32>,
+    background: vec4<f32>,
+    tone: vec4<f32>,     // xyz: per-channel tone scale 2^(x/g) k^(1/g) (core `Tone::scale`)
+}
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read> table: array<u32>;
+@group(0) @binding(2) var<storage, read> weights: array<f32>;
+// lmeta: res[L], dense[L], then per layer (spatial then vdep) n_in, n_out, w_off, b_off.
+@group(0) @binding(3) var<storage, read> lmeta: array<u32>;
+@group(0) @binding(4) var<storage, read> density: array<u32>;
+@group(0) @binding(5) var<storage, read> distance: array<u32>;
+
+@group(1) @binding(0) var<uniform> J: Job;
+@group(1) @binding(1) var<storage, read> input: array<f32>;
+@group(1) @binding(2) var<storage, read_write> output: array<u32>;
+@group(1) @binding(3) var<storage, read_write> stats: array<u32>;
+
+var<private> hbuf: array<f32, MAXW>;
+var<private> hout: array<f32, MAXW>;
+var<private> denc: array<f32, MAXW>;
+var<private> fsum: array<f32, MAXW>;
+
+var<workgroup> wstats: array<atomic<u32>, 5>;
+
+fn item_index(wid: vec3<u32>, nwg: vec3<u32>, lid: vec3<u32>) -> u32 {
+    return (wid.y * nwg.x + wid.x) * WG + lid.x;
+}
+
+fn sigmoid(x: f32) -> f32 {
+    return 1.0 / (1.0 + exp(-x));
+}
+
+// ---- decoding ---------------------------------------------------------------------------
+
+// f16 element `e` of the table, decoded exactly (subnormals by hand: some drivers flush them).
+fn table_at(e: u32) -> f32 {
+    let w = table[e >> 1u];
+    let bits = select(w & 0xffffu, w >> 16u, (e & 1u) == 1u);
+    if ((bits & 0x7c00u) == 0u) {
+        let m = f32(bits & 0x3ffu) * 5.9604645e-8;
+        return select(m, -m, (bits & 0x8000u) != 0u);
+    }
+    return unpack2x16float(bits).x;
+}
+
+fn density_q(i: u32) -> u32 {
+    return (density[i >> 2u] >> ((i & 3u) * 8u)) & 0xffu;
+}
+
+fn distance_q(i: u32) -> u32 {
+    return (distance[i >> 2u] >> ((i & 3u) * 8u)) & 0xffu;
+}
+
+// ---- hash-grid encoding (SEMANTICS.md section 4) -----------------------------------------
+
+fn warp_point(p: vec3<f32>) -> vec3<f32> {
+    var u: vec3<f32>;
+    if (P.warp == 0u) {
+        u = (p / P.bbox_min.w + 1.0) / 2.0;
+    } else {
+        u = (p - P.bbox_min.xyz) / (P.bbox_max.xyz - P.bbox_min.xyz);
+    }
+    return clamp(u, vec3<f32>(0.0), vec3<f32>(1.0));
+}
+
+fn level_x(u: vec3<f32>, res: u32) -> vec3<f32> {
+    let r = f32(res);
+    if (P.grid_mode == 0u) {
+        return u * r;
+    }
+    return u * (r - 1.0) + vec3<f32>(0.5);
+}
+
+fn corner_offset(b: u32) -> vec3<u32> {
+    return vec3<u32>(b & 1u, (b >> 1u) & 1u, (b >> 2u) & 1u);
+}
+
+fn corner_weight(w: vec3<f32>, b: u32) -> f32 {
+    let wx = select(1.0 - w.x, w.x, (b & 1u) == 1u);
+    let wy = select(1.0 - w.y, w.y, ((b >> 1u) & 1u) == 1u);
+    let wz = select(1.0 - w.z, w.z, ((b >> 2u) & 1u) == 1u);
+    return wx * wy * wz;
+}
+
+fn vertex_index(v: vec3<u32>, res: u32, dense: bool) -> u32 {
+    let t = P.table_size;
+    if (dense) {
+        // res^3 <= T < 2^31 (checked on the host), so this cannot wrap.
+        return (v.x + v.y * res + v.z * res * res) % t;
+    }
+    let h = (v.x * 1u) ^ (v.y * 2654435761u) ^ (v.z * 805459861u);
+    if (P.table_pow2 == 1u) {
+        return h & (t - 1u);
+    }
+    return h % t;
+}
+
+// Encodes `p` into hbuf[0 .. L * F].
+fn encode_into(p: vec3<f32>) {
+    let u = warp_point(p);
+    let nl = P.levels;
+    let nf = P.features;
+    for (var l = 0u; l < nl; l++) {
+        let res = lmeta[l];
+        let dense = lmeta[nl + l] != 0u;
+        let x = level_x(u, res);
+        let cf = floor(x);
+        let w = x - cf;
+        let c = vec3<u32>(cf);
+        for (var f = 0u; f < nf; f++) {
+            hbuf[l * nf + f] = 0.0;
+        }
+        for (var b = 0u; b < 8u; b++) {
+            let idx = vertex_index(c + corner_offset(b), res, dense);
+            let wt = corner_weight(w, b);
+            let base = (l * P.table_size + idx) * nf;
+            for (var f = 0u; f < nf; f++) {
+                hbuf[l * nf + f] += wt * table_at(base + f);
+            }
+        }
+    }
+}
+
+// ---- MLPs (SEMANTICS.md sections 5 and 6) --------------------------------------------------
+
+// Runs layers [first, first + count) on hbuf in place; ReLU on all but the last.
+fn run_mlp(first: u32, count: u32) {
+    let lbase = 2u * P.levels;
+    for (var k = 0u; k < count; k++) {
+        let d = lbase + 4u * (first + k);
+        let n_in = lmeta[d];
+        let n_out = lmeta[d + 1u];
+        let w_off = lmeta[d + 2u];
+        let b_off = lmeta[d + 3u];
+        let last = k + 1u == count;
+        for (var o = 0u; o < n_out; o++) {
+            var acc = weights[b_off + o];
+            for (var i = 0u; i < n_in; i++) {
+                acc += hbuf[i] * weights[w_off + i * n_out + o];
+            }
+            if (!last) {
+                acc = max(acc, 0.0);
+            }
+            hout[o] = acc;
+        }
+        for (var o = 0u; o < n_out; o++) {
+            hbuf[o] = hout[o];
+        }
+    }
+}
+
+fn spatial_mlp() {
+    run_mlp(0u, P.n_spatial);
+}
+
+fn vdep_mlp() {
+    run_mlp(P.n_spatial, P.n_vdep);
+}
+
+fn feature_act(x: f32) -> f32 {
+    if (P.feature_act == 1u) {
+        return sigmoid(x);
+    }
+    return x;
+}
+
+// Direction encoding of a unit direction into denc[0 .. 6 K].
+fn encode_dir(d: vec3<f32>) {
+    var s = select(1.0, 3.14159265358979323846, P.dir_pi == 1u);
+    for (var k = 0u; k < P.freqs; k++) {
+        let a = d * s;
+        let o = 6u * k;
+        if (P.dir_enc == 0u) {
+            denc[o] = sin(a.x);
+            denc[o + 1u] = sin(a.y);
+            denc[o + 2u] = sin(a.z);
+            denc[o + 3u] = cos(a.x);
+            denc[o + 4u] = cos(a.y);
+            denc[o + 5u] = cos(a.z);
+        } else {
+            denc[o] = sin(a.x);
+            denc[o + 1u] = cos(a.x);
+            denc[o + 2u] = sin(a.y);
+            denc[o + 3u] = cos(a.y);
+            denc[o + 4u] = sin(a.z);
+            denc[o + 5u] = cos(a.z);
+        }
+        // Doubling is exact, as the reference's `scale0 * 2^k` is.
+        s = s * 2.0;
+    }
+}
+
+// Places denc after the n_feat features already in hbuf.
+fn append_dir() {
+    let nf = P.n_feat;
+    for (var j = 0u; j < 6u * P.freqs; j++) {
+        hbuf[nf + j] = denc[j];
+    }
+}
+
+// ---- grids (SEMANTICS.md section 8) --------------------------------------------------------
+
+fn grid_coord(p: vec3<f32>, n: vec3<u32>) -> vec3<f32> {
+    let rel = (p - P.bbox_min.xyz) / (P.bbox_max.xyz - P.bbox_min.xyz);
+    var g: vec3<f32>;
+    if (P.grid_align == 0u) {
+        g = rel * vec3<f32>(n - vec3<u32>(1u));
+    } else {
+        g = rel * vec3<f32>(n) - vec3<f32>(0.5);
+    }
+    return clamp(g, vec3<f32>(0.0), vec3<f32>(n - vec3<u32>(1u)));
+}
+
+fn grid_index(n: vec3<u32>, i: vec3<u32>) -> u32 {
+    if (P.grid_order == 0u) {
+        return (i.x * n.y + i.y) * n.z + i.z;
+    }
+    return (i.z * n.y + i.y) * n.x + i.x;
+}
+
+fn occupied(p: vec3<f32>) -> bool {
+    let n = P.dens_shape.xyz;
+    let g = grid_coord(p, n);
+    let i0 = vec3<u32>(floor(g));
+    let i1 = min(i0 + vec3<u32>(1u), n - vec3<u32>(1u));
+    var qmax = 0u;
+    for (var b = 0u; b < 8u; b++) {
+        let o = corner_offset(b);
+        let i = select(i0, i1, o == vec3<u32>(1u));
+        qmax = max(qmax, density_q(grid_index(n, i)));
+    }
+    return qmax >= P.q_tau;
+}
+
+// distance = distance_max * (trilinear q / 255)^2.
+fn distance_at(p: vec3<f32>) -> f32 {
+    let n = P.dist_shape.xyz;
+    let g = grid_coord(p, n);
+    let gf = floor(g);
+    let w = g - gf;
+    let i0 = vec3<u32>(gf);
+    let i1 = min(i0 + vec3<u32>(1u), n - vec3<u32>(1u));
+    var acc = 0.0;
+    for (var b = 0u; b < 8u; b++) {
+        let o = corner_offset(b);
+        let i = select(i0, i1, o == vec3<u32>(1u));
+        acc += corner_weight(w, b) * (f32(distance_q(grid_index(n, i))) / 255.0);
+    }
+    return P.scal.x * (acc * acc);
+}
+
+// ---- stage probes ----------------------------------------------------------------------------
+
+fn point_at(i: u32) -> vec3<f32> {
+    return vec3<f32>(input[3u * i], input[3u * i + 1u], input[3u * i + 2u]);
+}
+
+@compute @workgroup_size(64)
+fn hash_indices(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                @builtin(local_invocation_id) lid: vec3<u32>) {
+    let i = item_index(wid, nwg, lid);
+    if (i >= J.count) {
+        return;
+    }
+    let l = J.level;
+    let res = lmeta[l];
+    let dense = lmeta[P.levels + l] != 0u;
+    let x = level_x(warp_point(point_at(i)), res);
+    let c = vec3<u32>(floor(x));
+    for (var b = 0u; b < 8u; b++) {
+        output[8u * i + b] = vertex_index(c + corner_offset(b), res, dense);
+    }
+}
+
+@compute @workgroup_size(64)
+fn encode(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+          @builtin(local_invocation_id) lid: vec3<u32>) {
+    let i = item_index(wid, nwg, lid);
+    if (i >= J.count) {
+        return;
+    }
+    encode_into(point_at(i));
+    let n = P.levels * P.features;
+    for (var j = 0u; j < n; j++) {
+        output[n * i + j] = bitcast<u32>(hbuf[j]);
+    }
+}
+
+@compute @workgroup_size(64)
+fn spatial(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+           @builtin(local_invocation_id) lid: vec3<u32>) {
+    let i = item_index(wid, nwg, lid);
+    if (i >= J.count) {
+        return;
+    }
+    encode_into(point_at(i));
+    spatial_mlp();
+    let n = P.spatial_out;
+    for (var j = 0u; j < n; j++) {
+        output[n * i + j] = bitcast<u32>(hbuf[j]);
+    }
+}
+
+// input: raw features (n_feat per item), then at J.aux the directions (3 per item).
+@compute @workgroup_size(64)
+fn view(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_id) lid: vec3<u32>) {
+    let i = item_index(wid, nwg, lid);
+    if (i >= J.count) {
+        return;
+    }
+    let nf = P.n_feat;
+    for (var j = 0u; j < nf; j++) {
+        hbuf[j] = feature_act(input[nf * i + j]);
+    }
+    let a = J.aux + 3u * i;
+    encode_dir(normalize(vec3<f32>(input[a], input[a + 1u], input[a + 2u])));
+    append_dir();
+    vdep_mlp();
+    let n = P.vdep_out;
+    for (var j = 0u; j < n; j++) {
+        output[n * i + j] = bitcast<u32>(hbuf[j]);
+    }
+}
+
+// Raw spatial output 0 at node J.offset + i of a grid of J.shape, storage order.
+@compute @workgroup_size(64)
+fn density_nodes(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                 @builtin(local_invocation_id) lid: vec3<u32>) {
+    let i = item_index(wid, nwg, lid);
+    if (i >= J.count) {
+        return;
+    }
+    let node = J.offset + i;
+    let n = J.shape.xyz;
+    var ijk: vec3<u32>;
+    if (P.grid_order == 0u) {
+        ijk = vec3<u32>(node / (n.y * n.z), (node / n.z) % n.y, node % n.z);
+    } else {
+        ijk = vec3<u32>(node % n.x, (node / n.x) % n.y, node / (n.x * n.y));
+    }
+    let extent = P.bbox_max.xyz - P.bbox_min.xyz;
+    var p: vec3<f32>;
+    if (P.grid_align == 0u) {
+        p = P.bbox_min.xyz + vec3<f32>(ijk) / vec3<f32>(max(n, vec3<u32>(2u)) - vec3<u32>(1u)) * extent;
+    } else {
+        p = P.bbox_min.xyz + (vec3<f32>(ijk) + vec3<f32>(0.5)) / vec3<f32>(n) * extent;
+    }
+    encode_into(p);
+    spatial_mlp();
+    output[i] = bitcast<u32>(hbuf[0]);
+}
+
+@compute @workgroup_size(64)
+fn occupancy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+             @builtin(local_invocation_id) lid: vec3<u32>) {
+    let i = item_index(wid, nwg, lid);
+    if (i >= J.count) {
+        return;
+    }
+    output[i] = select(0u, 1u, occupied(point_at(i)));
+}
+
+// ---- renderer (SEMANTICS.md sections 9-11) ---------------------------------------------------
+
+struct RayResult {
+    color: vec3<f32>,    // premultiplied C
+    tr: f32,             // final transmittance
+    wt: f32,             // sum of w * (t + dt / 2), for the depth
+    wsum: f32,           // sum of w
+    steps: u32,
+    evaluated: u32,
+    skip_occ: u32,
+    skip_dist: u32,
+}
+
+// Unit direction through image position (fx, fy), as `Camera::ray_dir`.
+fn ray_dir(fx: f32, fy: f32) -> vec3<f32> {
+    let w = f32(J.width);
+    let h = f32(J.height);
+    let tanh = J.eye.w;
+    let x = (2.0 * fx / w - 1.0) * tanh * w / h;
+    let y = (1.0 - 2.0 * fy / h) * tanh;
+    return normalize(J.forward.xyz + x * J.right.xyz + y * J.up.xyz);
+}
+
+fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
+    var r: RayResult;
+    r.color = vec3<f32>(0.0);
+    r.tr = 1.0;
+    r.wt = 0.0;
+    r.wsum = 0.0;
+    r.steps = 0u;
+    r.evaluated = 0u;
+    r.skip_occ = 0u;
+    r.skip_dist = 0u;
+
+    // Slab test (SEMANTICS.md section 9.1).
+    var tn = -BIG;
+    var tf = BIG;
+    for (var a = 0u; a < 3u; a++) {
+        let lo = P.bbox_min[a];
+        let hi = P.bbox_max[a];
+        if (d[a] == 0.0) {
+            if (o[a] < lo || o[a] > hi) {
+                return r;
+            }
+        } else {
+            let ta = (lo - o[a]) / d[a];
+            let tb = (hi - o[a]) / d[a];
+            tn = max(tn, min(ta, tb));
+            tf = min(tf, max(ta, tb));
+        }
+    }
+    let t0 = max(tn, 0.0);
+    let t1 = tf;
+    if (!(t0 < t1)) {
+        return r;
+    }
+
+    let dt = P.bbox_max.w;
+    let m = P.scal.y;
+    let dist_skip = (J.flags & 1u) != 0u;
+    let occ_skip = (J.flags & 2u) != 0u;
+    let deferred = P.split == 1u && P.color_mode == 2u;
+    let nf = P.n_feat;
+    var acc_a = 0.0;
+    var acc_cd = vec3<f32>(0.0);
+    if (deferred) {
+        for (var j = 0u; j < nf; j++) {
+            fsum[j] = 0.0;
+        }
+    }
+    if (P.split == 0u || P.color_mode != 2u) {
+        encode_dir(d);
+    }
+    var t = t0;
+    var guard = 0u;
+    // A step that no longer changes t in f32 ends the ray, as on the CPU; the guard is a last
+    // resort against a hung device.
+    while (t < t1 && guard < 4000000u) {
+        guard++;
+        r.steps++;
+        let tm = t + dt * 0.5;
+        let p = o + tm * d;
+        if (dist_skip) {
+            let s = distance_at(p);
+            if (s > m + dt) {
+                let tn = t + (s - m);
+                r.skip_dist++;
+                if (tn <= t) {
+                    break;
+                }
+                t = tn;
+                continue;
+            }
+        }
+        if (occ_skip && !occupied(p)) {
+            let tn = t + dt;
+            r.skip_occ++;
+            if (tn <= t) {
+                break;
+            }
+            t = tn;
+            continue;
+        }
+        r.evaluated++;
+        encode_into(p);
+        spatial_mlp();
+        let s0 = hbuf[0];
+        let s_rgb = vec3<f32>(hbuf[1], hbuf[2], hbuf[3]);
+        let sigma = exp(min(s0, 15.0));
+        let alpha = 1.0 - exp(-sigma * dt);
+        let w = r.tr * alpha;
+        // Features after activation move to the front of hbuf (reads stay ahead of writes).
+        for (var j = 0u; j < nf; j++) {
+            hbuf[j] = feature_act(hbuf[4u + j]);
+        }
+        if (deferred) {
+            acc_a += w;
+            acc_cd += w * vec3<f32>(sigmoid(s_rgb.x), sigmoid(s_rgb.y), sigmoid(s_rgb.z));
+            for (var j = 0u; j < nf; j++) {
+                fsum[j] += w * hbuf[j];
+            }
+        } else {
+            append_dir();
+            vdep_mlp();
+            let v = vec3<f32>(hbuf[0], hbuf[1], hbuf[2]);
+            var c: vec3<f32>;
+            if (P.split == 0u) {
+                c = vec3<f32>(sigmoid(v.x), sigmoid(v.y), sigmoid(v.z));
+            } else if (P.color_mode == 0u) {
+                let diffuse = vec3<f32>(sigmoid(s_rgb.x), sigmoid(s_rgb.y), sigmoid(s_rgb.z));
+                let spec = vec3<f32>(sigmoid(v.x), sigmoid(v.y), sigmoid(v.z));
+                c = min(diffuse + spec, vec3<f32>(1.0));
+            } else {
+                let z = s_rgb + v;
+                c = vec3<f32>(sigmoid(z.x), sigmoid(z.y), sigmoid(z.z));
+            }
+            r.color += w * c;
+        }
+        r.tr *= 1.0 - alpha;
+        r.wt += w * tm;
+        r.wsum += w;
+        t += dt;
+        if (r.tr < 1.0 / 255.0) {
+            break;
+        }
+    }
+    if (deferred && acc_a > 0.0) {
+        for (var j = 0u; j < nf; j++) {
+            hbuf[j] = fsum[j] / acc_a;
+        }
+        encode_dir(d);
+        append_dir();
+        vdep_mlp();
+        let spec = vec3<f32>(sigmoid(hbuf[0]), sigmoid(hbuf[1]), sigmoid(hbuf[2]));
+        r.color = min(acc_cd + acc_a * spec, vec3<f32>(acc_a));
+    }
+    return r;
+}
+
+// One pixel per invocation; output: rgba (4 per pixel) then depth (1 per pixel) of the tile;
+// stats: 5 counters per workgroup (steps, evaluated, occupancy skips, distance skips, unused).
+@compute @workgroup_size(64)
+fn render(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+          @builtin(local_invocation_id) lid: vec3<u32>) {
+    if (lid.x == 0u) {
+        for (var k = 0u; k < 5u; k++) {
+            atomicStore(&wstats[k], 0u);
+        }
+    }
+    workgroupBarrier();
+    let i = item_index(wid, nwg, lid);
+    if (i < J.count) {
+        let pix = J.offset + i;
+        let px = pix % J.width;
+        let py = pix / J.width;
+        let n = J.spp_side;
+        let nn = f32(n);
+        var sum = vec4<f32>(0.0);
+        var wt = 0.0;
+        var wsum = 0.0;
+        var steps = 0u;
+        var evaluated = 0u;
+        var skip_occ = 0u;
+        var skip_dist = 0u;
+        for (var sy = 0u; sy < n; sy++) {
+            for (var sx = 0u; sx < n; sx++) {
+                let fx = f32(px) + (f32(sx) + 0.5) / nn;
+                let fy = f32(py) + (f32(sy) + 0.5) / nn;
+                let d = ray_dir(fx, fy);
+                let r = march(J.eye.xyz, d);
+                let toned = r.color * J.tone.xyz;
+                let rgb = clamp(toned + r.tr * J.background.xyz, vec3<f32>(0.0), vec3<f32>(1.0));
+                sum += vec4<f32>(rgb, 1.0 - r.tr);
+                wt += r.wt;
+                wsum += r.wsum;
+                steps += r.steps;
+                evaluated += r.evaluated;
+                skip_occ += r.skip_occ;
+                skip_dist += r.skip_dist;
+            }
+        }
+        // Mean of the sub-samples; depth weighted by all sub-samples' opacity weights.
+        let px4 = sum / f32(n * n);
+        output[4u * i] = bitcast<u32>(px4.x);
+        output[4u * i + 1u] = bitcast<u32>(px4.y);
+        output[4u * i + 2u] = bitcast<u32>(px4.z);
+        output[4u * i + 3u] = bitcast<u32>(px4.w);
+        output[4u * J.count + i] = bitcast<u32>(select(0.0, wt / wsum, wsum > 0.0));
+        atomicAdd(&wstats[0], steps);
+        atomicAdd(&wstats[1], evaluated);
+        atomicAdd(&wstats[2], skip_occ);
+        atomicAdd(&wstats[3], skip_dist);
+    }
+    workgroupBarrier();
+    if (lid.x == 0u) {
+        let g = wid.y * nwg.x + wid.x;
+        for (var k = 0u; k < 5u; k++) {
+            stats[5u * g + k] = atomicLoad(&wstats[k]);
+        }
+    }
+}

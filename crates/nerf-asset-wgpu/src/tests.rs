@@ -1,0 +1,216 @@
+//! Kernel-level checks against core's scalar reference functions on a tiny hand-built asset
+//! (the full conformance and differential suites live in the tests package).
+
+use glam::{UVec3, Vec3};
+use half::f16;
+use nerf_asset_core::{reference, Backend, Conventions, GridMode, Model};
+use nerf_asset_format::{Asset, Grid, HashGrid, Layer, Optional};
+
+use crate::Wgpu;
+
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f32 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    }
+}
+
+fn layer(rng: &mut Lcg, n_in: usize, n_out: usize) -> Layer {
+    Layer {
+        weight: (0..n_in * n_out).map(|_| rng.next() * 0.5).collect(),
+        weight_shape: vec![n_in as u64, n_out as u64],
+        bias: (0..n_out).map(|_| rng.next() * 0.1).collect(),
+        bias_shape: vec![n_out as u64],
+    }
+}
+
+fn tiny(table_size: usize) -> Asset {
+    let mut rng = Lcg(7);
+    let (l, f) = (2, 2);
+    Asset {
+        hash_grid: HashGrid {
+            shape: [l, table_size, f],
+            res: vec![3, 9],
+            table: (0..l * table_size * f)
+                .map(|_| f16::from_f32(rng.next()))
+                .collect(),
+        },
+        spatial_mlp: vec![layer(&mut rng, 4, 8), layer(&mut rng, 8, 8)],
+        vdep_mlp: vec![layer(&mut rng, 4 + 12, 4)],
+        density: Grid {
+            shape: [3, 4, 5],
+            data: (0..60).map(|i| (i * 17 % 256) as u8).collect(),
+            max: 10.0,
+        },
+        distance: Grid {
+            shape: [2, 2, 2],
+            data: vec![0; 8],
+            max: 0.0,
+        },
+        sigma_threshold: 2.0,
+        optional: Optional {
+            viewdir_pos_freq: Some(2),
+            ..Default::default()
+        },
+        mesh: None,
+        unknown: Default::default(),
+    }
+}
+
+fn backend() -> Option<Wgpu> {
+    match Wgpu::new() {
+        Ok(w) => Some(w),
+        Err(e) if std::env::var("NERF_ASSET_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
+            panic!("NERF_ASSET_REQUIRE_GPU=1 but no adapter: {e}")
+        }
+        Err(e) => {
+            eprintln!("SKIPPED nerf-asset-wgpu kernel tests: NO GPU ADAPTER ({e})");
+            None
+        }
+    }
+}
+
+fn pts(n: usize) -> Vec<Vec3> {
+    let mut rng = Lcg(11);
+    (0..n)
+        .map(|_| Vec3::new(rng.next(), rng.next(), rng.next()) * 1.1)
+        .collect()
+}
+
+/// Scalar encoding from core's reference functions.
+fn encode_ref(m: &Model, p: Vec3) -> Vec<f32> {
+    let c = &m.conventions;
+    let u = ((p / m.warp_bound + Vec3::ONE) / 2.0).clamp(Vec3::ZERO, Vec3::ONE);
+    let mut e = vec![0.0; m.levels * m.features];
+    for l in 0..m.levels {
+        let (base, w) = reference::level_coords(c.grid_mode, u, m.res[l]);
+        for b in 0..8 {
+            let v = reference::corner_vertex(base, b);
+            let idx =
+                reference::vertex_index(c.grid_mode, v, m.res[l], m.table_size as u32) as usize;
+            let wt = reference::corner_weight(w, b);
+            for f in 0..m.features {
+                e[l * m.features + f] +=
+                    wt * m.table[(l * m.table_size + idx) * m.features + f].to_f32();
+            }
+        }
+    }
+    e
+}
+
+#[test]
+fn kernels_match_the_scalar_reference() {
+    let Some(gpu) = backend() else { return };
+    for (t, mode) in [
+        (64, GridMode::UniformHash),
+        (100, GridMode::Tcnn),
+        (1000, GridMode::Tcnn),
+    ] {
+        let conv = Conventions {
+            grid_mode: mode,
+            ..Default::default()
+        };
+        let model = Model::new(&tiny(t), &conv).unwrap();
+        let gm = gpu.prepare(&model).unwrap();
+        let p = pts(300);
+        for level in 0..2 {
+            let got = gpu.hash_indices(&gm, &p, level).unwrap();
+            for (i, q) in p.iter().enumerate() {
+                let u = ((*q + Vec3::ONE) / 2.0).clamp(Vec3::ZERO, Vec3::ONE);
+                let (base, _) = reference::level_coords(mode, u, model.res[level]);
+                let want: Vec<u32> = (0..8)
+                    .map(|b| {
+                        reference::vertex_index(
+                            mode,
+                            reference::corner_vertex(base, b),
+                            model.res[level],
+                            t as u32,
+                        )
+                    })
+                    .collect();
+                assert_eq!(
+                    got[i].to_vec(),
+                    want,
+                    "T={t} {mode:?} level {level} point {q}"
+                );
+            }
+        }
+        let enc = gpu.encode(&gm, &p).unwrap();
+        for (i, q) in p.iter().enumerate() {
+            let want = encode_ref(&model, *q);
+            for (j, w) in want.iter().enumerate() {
+                let g = enc[i * want.len() + j];
+                assert!(
+                    (g - w).abs() <= 1e-5 + 1e-5 * w.abs(),
+                    "encode T={t} point {q} [{j}]: {g} vs {w}"
+                );
+            }
+        }
+        let occ = gpu.occupancy(&gm, &p).unwrap();
+        assert_eq!(occ.len(), p.len());
+    }
+    // A vertex on the integer lattice: the hash of known vertices.
+    let model = Model::new(&tiny(64), &Conventions::default()).unwrap();
+    let gm = gpu.prepare(&model).unwrap();
+    let got = gpu.hash_indices(&gm, &[Vec3::splat(-1.0)], 1).unwrap();
+    assert_eq!(got[0][0], reference::hash_vertex(UVec3::ZERO, 64));
+    assert_eq!(got[0][7], reference::hash_vertex(UVec3::ONE, 64));
+}
+
+#[test]
+fn mlp_and_render_run() {
+    let Some(gpu) = backend() else { return };
+    let model = Model::new(&tiny(64), &Conventions::default()).unwrap();
+    let gm = gpu.prepare(&model).unwrap();
+    let p = pts(70);
+    let s = gpu.spatial(&gm, &p).unwrap();
+    assert_eq!(s.len(), 70 * 8);
+    for (i, q) in p.iter().enumerate() {
+        let mut h = encode_ref(&model, *q);
+        for (k, layer) in model.spatial.iter().enumerate() {
+            let mut o = layer.b.clone();
+            for (oi, ov) in o.iter_mut().enumerate() {
+                for (ii, hv) in h.iter().enumerate() {
+                    *ov += hv * layer.w[ii * layer.n_out + oi];
+                }
+                if k + 1 < model.spatial.len() {
+                    *ov = ov.max(0.0);
+                }
+            }
+            h = o;
+        }
+        for j in 0..8 {
+            let g = s[i * 8 + j];
+            assert!(
+                (g - h[j]).abs() <= 1e-4 + 1e-4 * h[j].abs(),
+                "spatial {q} [{j}]: {g} vs {}",
+                h[j]
+            );
+        }
+    }
+    let v = gpu
+        .view(
+            &gm,
+            &s.chunks(8)
+                .flat_map(|c| c[4..].to_vec())
+                .collect::<Vec<_>>(),
+            &p,
+        )
+        .unwrap();
+    assert_eq!(v.len(), 70 * 4);
+    let cam = nerf_asset_core::Camera::look_at(Vec3::new(2.0, -2.0, 1.5), Vec3::ZERO, 50.0, 13, 7);
+    let mut o = nerf_asset_core::RenderOptions::from_asset(&tiny(64));
+    o.depth = true;
+    o.spp = 4;
+    let img = gpu.render(&gm, &cam, &o).unwrap();
+    assert_eq!(img.rgba.len(), 13 * 7 * 4);
+    assert!(img.rgba.iter().all(|v| (0.0..=1.0).contains(v)));
+    assert_eq!(img.stats.rays, 13 * 7 * 4);
+    assert!(img.stats.samples_evaluated > 0);
+    let nodes = gpu.density_nodes(&gm, [3, 4, 5]).unwrap();
+    assert_eq!(nodes.len(), 60);
+}
