@@ -1,11 +1,15 @@
 //! The backend a computing command runs on, chosen at run time by `--backend cpu|wgpu|auto`,
 //! plus the shared `--backend` / `--conventions` arguments.
+//!
+//! Library functions generic over `B: Backend` (reconstruct, bake, ...) are called through
+//! [`with_backend!`], which stamps the call out once per backend.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use nerf_asset::wgpu::{Wgpu, WgpuOptions};
 use nerf_asset_core::{Backend, Camera, Conventions, Image, Model, RenderOptions};
-use nerf_asset_cpu::{Cpu, CpuModel};
+use nerf_asset_cpu::Cpu;
 
 /// Which backend to run on.
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -14,7 +18,7 @@ pub enum BackendChoice {
     Cpu,
     /// The GPU backend (fails when no adapter exists).
     Wgpu,
-    /// wgpu when an adapter exists, else the CPU (says which and why).
+    /// wgpu on a hardware adapter, else the CPU (says which and why).
     #[default]
     Auto,
 }
@@ -22,7 +26,7 @@ pub enum BackendChoice {
 /// `--backend` and `--conventions`, shared by every computing command.
 #[derive(clap::Args, Debug, Clone)]
 pub struct ComputeArgs {
-    /// Backend: cpu, wgpu, or auto (wgpu when an adapter exists, else cpu).
+    /// Backend: cpu, wgpu, or auto (wgpu on a hardware adapter, else cpu).
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
     /// Conventions JSON (SEMANTICS.md names verbatim; absent keys take the defaults).
@@ -37,6 +41,15 @@ impl ComputeArgs {
             Some(p) => read_conventions(p),
         }
     }
+
+    /// The backend, printing a note on stderr when `auto` had to choose.
+    pub fn backend(&self) -> Result<AnyBackend> {
+        let (b, note) = AnyBackend::pick(self.backend)?;
+        if let Some(n) = note {
+            eprintln!("note: {n}");
+        }
+        Ok(b)
+    }
 }
 
 /// Reads a Conventions JSON file; errors name the file and the key.
@@ -47,42 +60,109 @@ pub fn read_conventions(path: &Path) -> Result<Conventions> {
         .with_context(|| format!("{}: invalid conventions", path.display()))
 }
 
-/// A model prepared on the chosen backend.
-pub enum Engine {
-    Cpu { backend: Cpu, model: CpuModel },
+/// The wgpu backend on the primary APIs (Vulkan, Metal, DX12) unless `WGPU_BACKEND` says
+/// otherwise: probing OpenGL through EGL prints driver noise on headless machines.
+fn open_wgpu() -> Result<Wgpu, nerf_asset_core::BackendError> {
+    let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
+    Wgpu::with_options(&WgpuOptions {
+        backends: Some(backends),
+        ..WgpuOptions::default()
+    })
 }
 
-impl Engine {
-    /// Prepares `model` on the backend `choice` resolves to. Returns the engine and, for
-    /// `auto`, a note saying which backend was picked and why.
-    pub fn new(choice: BackendChoice, model: &Model) -> Result<(Engine, Option<String>)> {
-        match choice {
-            BackendChoice::Cpu => Ok((Self::cpu(model)?, None)),
-            BackendChoice::Wgpu => anyhow::bail!(
-                "--backend wgpu: this build has no wgpu backend yet (use --backend cpu)"
-            ),
-            BackendChoice::Auto => Ok((
-                Self::cpu(model)?,
-                Some("auto picked cpu: this build has no wgpu backend yet".into()),
-            )),
-        }
-    }
+/// One of the backends, chosen at run time.
+pub enum AnyBackend {
+    Cpu(Cpu),
+    Wgpu(Wgpu),
+}
 
-    fn cpu(model: &Model) -> Result<Engine> {
-        let backend = Cpu::new();
-        let model = backend
-            .prepare(model)
-            .context("preparing the model on the cpu")?;
-        Ok(Engine::Cpu { backend, model })
+/// Runs `$body` with `$b` bound to the concrete backend inside `$any`.
+macro_rules! with_backend {
+    ($any:expr, $b:ident => $body:expr) => {
+        match $any {
+            $crate::engine::AnyBackend::Cpu($b) => $body,
+            $crate::engine::AnyBackend::Wgpu($b) => $body,
+        }
+    };
+}
+pub(crate) use with_backend;
+
+impl AnyBackend {
+    /// Resolves `choice`. `auto` takes wgpu on a hardware adapter; with only a software
+    /// adapter (lavapipe, llvmpipe) or none it takes the CPU backend, which is faster than a
+    /// software GPU, and says so.
+    pub fn pick(choice: BackendChoice) -> Result<(AnyBackend, Option<String>)> {
+        match choice {
+            BackendChoice::Cpu => Ok((AnyBackend::Cpu(Cpu::new()), None)),
+            BackendChoice::Wgpu => {
+                let w = open_wgpu().context("--backend wgpu")?;
+                Ok((AnyBackend::Wgpu(w), None))
+            }
+            BackendChoice::Auto => match open_wgpu() {
+                Ok(w) if w.adapter().device_type != "Cpu" => {
+                    let note = format!("auto: using wgpu on {}", w.adapter().describe());
+                    Ok((AnyBackend::Wgpu(w), Some(note)))
+                }
+                Ok(w) => Ok((
+                    AnyBackend::Cpu(Cpu::new()),
+                    Some(format!(
+                        "auto: using the cpu backend: the only GPU adapter is the software {} (use --backend wgpu to force it)",
+                        w.adapter().describe()
+                    )),
+                )),
+                Err(e) => Ok((
+                    AnyBackend::Cpu(Cpu::new()),
+                    Some(format!("auto: using the cpu backend: {e}")),
+                )),
+            },
+        }
     }
 
     pub fn name(&self) -> String {
+        with_backend!(self, b => b.name())
+    }
+
+    /// Prepares `model` for rendering.
+    pub fn prepare(self, model: &Model) -> Result<Engine> {
+        Ok(match self {
+            AnyBackend::Cpu(backend) => {
+                let model = backend
+                    .prepare(model)
+                    .context("preparing the model on the cpu")?;
+                Engine::Cpu { backend, model }
+            }
+            AnyBackend::Wgpu(backend) => {
+                let model = backend
+                    .prepare(model)
+                    .context("preparing the model on wgpu")?;
+                Engine::Wgpu { backend, model }
+            }
+        })
+    }
+}
+
+/// A model prepared on the chosen backend.
+pub enum Engine {
+    Cpu {
+        backend: Cpu,
+        model: nerf_asset_cpu::CpuModel,
+    },
+    Wgpu {
+        backend: Wgpu,
+        model: <Wgpu as Backend>::Model,
+    },
+}
+
+impl Engine {
+    pub fn name(&self) -> String {
         match self {
             Engine::Cpu { backend, .. } => backend.name(),
+            Engine::Wgpu { backend, .. } => backend.name(),
         }
     }
 
-    /// Renders one frame; `progress(done, total)` may be called from worker threads.
+    /// Renders one frame; `progress(done, total)` may be called from worker threads (the
+    /// wgpu backend reports only the end).
     pub fn render(
         &self,
         camera: &Camera,
@@ -92,6 +172,12 @@ impl Engine {
         match self {
             Engine::Cpu { backend, model } => {
                 Ok(backend.render_with_progress(model, camera, options, progress)?)
+            }
+            Engine::Wgpu { backend, model } => {
+                let image = backend.render(model, camera, options)?;
+                let tiles = nerf_asset_cpu::tile_count(camera.width, camera.height);
+                progress(tiles, tiles);
+                Ok(image)
             }
         }
     }

@@ -41,6 +41,39 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .with_context(|| format!("could not write {}", path.display()))
 }
 
+/// Runs `write` on a temporary path beside `path` (same extension), then renames it over
+/// `path`; the temporary file is removed when `write` fails.
+pub fn atomically<T>(path: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp-{name}",
+        "nerf-asset",
+        std::process::id()
+    ));
+    let tmp = match path.extension() {
+        Some(ext) => tmp.with_extension(ext),
+        None => tmp,
+    };
+    match write(&tmp) {
+        Ok(v) => {
+            std::fs::rename(&tmp, path)
+                .with_context(|| format!("could not write {}", path.display()))?;
+            Ok(v)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
 /// The lower-case extension of `path` (`"png"`), or an error naming the file.
 pub fn extension(path: &Path) -> Result<String> {
     path.extension()

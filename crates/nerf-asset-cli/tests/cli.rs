@@ -384,3 +384,86 @@ fn bad_arguments_are_one_line() {
     assert_eq!(out.code, 0);
     assert!(out.stdout.contains("inspect"));
 }
+
+#[test]
+fn mesh_exports_the_stored_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = fixture("valid/all-optional.gltf");
+    for ext in ["obj", "ply", "glb"] {
+        let out_path = dir.path().join(format!("m.{ext}"));
+        let out = run([
+            "mesh".as_ref(),
+            f.as_os_str(),
+            "-o".as_ref(),
+            out_path.as_os_str(),
+        ]);
+        assert_eq!(out.code, 0, "{ext}: {}", out.stderr);
+        assert!(out.stdout.contains("8 vertices, 6 faces"), "{}", out.stdout);
+        assert!(out_path.exists());
+    }
+    let obj = std::fs::read_to_string(dir.path().join("m.obj")).unwrap();
+    assert_eq!(obj.lines().filter(|l| l.starts_with("v ")).count(), 8);
+    assert_eq!(obj.lines().filter(|l| l.starts_with("f ")).count(), 6);
+    // The .glb is still a neural asset the reader loads.
+    let glb = dir.path().join("m.glb");
+    let out = run(["validate".as_ref(), glb.as_os_str()]);
+    assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
+
+    let out = run([
+        "mesh".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        glb.as_os_str(),
+        "--up".as_ref(),
+        "z".as_ref(),
+        "--force".as_ref(),
+    ]);
+    assert_one_line_failure(&out, 2, "--up z");
+    let f = fixture("valid/no-optional.gltf");
+    let out = run([
+        "mesh".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        dir.path().join("n.obj").as_os_str(),
+    ]);
+    assert_one_line_failure(&out, 2, "no mesh");
+}
+
+#[test]
+fn reconstruct_writes_an_asset_that_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = fixture("valid/all-optional.gltf");
+    let out_path = dir.path().join("r.gltf");
+    let out = run([
+        "reconstruct".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        out_path.as_os_str(),
+        "--resolution".as_ref(),
+        "12".as_ref(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(out.stdout.contains("resolution 12"), "{}", out.stdout);
+    let out = run(["validate".as_ref(), out_path.as_os_str()]);
+    assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
+    let out = run([
+        "reconstruct".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        dir.path().join("x.gltf").as_os_str(),
+        "--resolution".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert_one_line_failure(&out, 2, "--resolution");
+}
+
+#[test]
+fn adapters_lists_and_names_the_auto_choice() {
+    let out = run(["adapters", "--json"]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let v = json(&out);
+    assert!(v["adapters"].is_array());
+    assert!(v["auto"].as_str().is_some_and(|s| !s.is_empty()));
+}

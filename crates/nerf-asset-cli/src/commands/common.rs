@@ -58,6 +58,16 @@ pub fn select_node<'a>(
     }
 }
 
+/// The position in `doc.nodes` of the extension node with glTF node index `node` (default: 0).
+pub fn node_position(path: &Path, doc: &Document, node: Option<usize>) -> Result<usize> {
+    let n = select_node(path, doc, node)?;
+    Ok(doc
+        .nodes
+        .iter()
+        .position(|m| m.node_index == n.node_index)
+        .unwrap_or(0))
+}
+
 /// `nodes[0].extensions.ADOBE_nerf_asset.hash_grid` as an RFC 6901 JSON pointer
 /// (`/nodes/0/extensions/ADOBE_nerf_asset/hash_grid`), the form the Khronos validator prints.
 pub fn json_pointer(path: &str) -> String {

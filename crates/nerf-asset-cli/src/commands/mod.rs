@@ -1,8 +1,11 @@
 //! The command line: one module per command; `run` dispatches.
 
+mod adapters;
 mod common;
 mod convert;
 mod inspect;
+mod mesh;
+mod reconstruct;
 mod render;
 mod validate;
 
@@ -33,6 +36,12 @@ enum Command {
     Convert(convert::Args),
     /// Render a frame to PNG, or a turntable to GIF / MP4 / numbered PNGs.
     Render(Box<render::Args>),
+    /// Export the stored coarse mesh to .obj, .ply or .glb/.gltf.
+    Mesh(mesh::Args),
+    /// Extract the occupancy surface and store it in the asset (or export it).
+    Reconstruct(reconstruct::Args),
+    /// List the GPU adapters wgpu sees and what --backend auto picks.
+    Adapters(adapters::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<Status> {
@@ -41,5 +50,8 @@ pub fn run(cli: Cli) -> anyhow::Result<Status> {
         Command::Validate(a) => validate::run(&a),
         Command::Convert(a) => convert::run(&a),
         Command::Render(a) => render::run(&a),
+        Command::Mesh(a) => mesh::run(&a),
+        Command::Reconstruct(a) => reconstruct::run(&a),
+        Command::Adapters(a) => adapters::run(&a),
     }
 }

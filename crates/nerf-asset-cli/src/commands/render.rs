@@ -226,10 +226,7 @@ pub fn run(args: &Args) -> Result<Status> {
     let conventions = args.compute.conventions()?;
     let model = Model::new(asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
-    let (engine, note) = Engine::new(args.compute.backend, &model)?;
-    if let Some(n) = note {
-        eprintln!("note: {n}");
-    }
+    let engine = args.compute.backend()?.prepare(&model)?;
 
     let mut options = RenderOptions::from_asset(asset);
     options.spp = args.spp;
