@@ -66,3 +66,14 @@ pub fn bytes(n: u64) -> String {
         format!("{v:.2} {}", UNITS[u])
     }
 }
+
+/// A counter without a known total (e.g. streamed rows); hidden unless stderr is a terminal.
+pub fn spinner(what: &str) -> ProgressBar {
+    let pb = ProgressBar::with_draw_target(None, draw_target());
+    pb.set_style(
+        ProgressStyle::with_template("{prefix} {spinner} {pos} {msg} ({per_sec})")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    pb.set_prefix(what.to_string());
+    pb
+}

@@ -467,3 +467,58 @@ fn adapters_lists_and_names_the_auto_choice() {
     assert!(v["adapters"].is_array());
     assert!(v["auto"].as_str().is_some_and(|s| !s.is_empty()));
 }
+
+#[test]
+fn synth_bake_and_check_density_agree() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = dir.path().join("sphere.gltf");
+    let out = run([
+        "synth".as_ref(),
+        "sphere".as_ref(),
+        "-o".as_ref(),
+        sphere.as_os_str(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let out = run([
+        "check-density".as_ref(),
+        sphere.as_os_str(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+        "--samples".as_ref(),
+        "100".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
+    assert!(out.stdout.contains("consistent"), "{}", out.stdout);
+    let rebaked = dir.path().join("rebaked.glb");
+    let out = run([
+        "bake".as_ref(),
+        sphere.as_os_str(),
+        "-o".as_ref(),
+        rebaked.as_os_str(),
+        "--density-shape".as_ref(),
+        "16".as_ref(),
+        "--distance-shape".as_ref(),
+        "8".as_ref(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let v = json(&run([
+        "inspect".as_ref(),
+        "--json".as_ref(),
+        rebaked.as_os_str(),
+    ]));
+    assert_eq!(
+        v["nodes"][0]["density"]["shape"],
+        serde_json::json!([16, 16, 16])
+    );
+    let out = run([
+        "synth".as_ref(),
+        "cube".as_ref(),
+        "-o".as_ref(),
+        dir.path().join("c.gltf").as_os_str(),
+    ]);
+    assert_one_line_failure(&out, 2, "cube");
+}

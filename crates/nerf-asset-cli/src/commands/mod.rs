@@ -1,12 +1,17 @@
 //! The command line: one module per command; `run` dispatches.
 
 mod adapters;
+mod bake;
+mod calibrate;
+mod check_density;
 mod common;
 mod convert;
 mod inspect;
 mod mesh;
+mod query;
 mod reconstruct;
 mod render;
+mod synth;
 mod validate;
 
 use clap::{Parser, Subcommand};
@@ -36,6 +41,16 @@ enum Command {
     Convert(convert::Args),
     /// Render a frame to PNG, or a turntable to GIF / MP4 / numbered PNGs.
     Render(Box<render::Args>),
+    /// Evaluate the network at points (and directions) to .csv/.json/.npy.
+    Query(query::Args),
+    /// Write a synthetic asset: random, sphere, two-spheres, torus or highlight.
+    Synth(synth::Args),
+    /// Recompute the density and distance grids from the network.
+    Bake(bake::Args),
+    /// Check the stored density grid against the network (exit 1 when inconsistent).
+    CheckDensity(check_density::Args),
+    /// Rank the convention combinations by density-grid consistency.
+    Calibrate(calibrate::Args),
     /// Export the stored coarse mesh to .obj, .ply or .glb/.gltf.
     Mesh(mesh::Args),
     /// Extract the occupancy surface and store it in the asset (or export it).
@@ -50,6 +65,11 @@ pub fn run(cli: Cli) -> anyhow::Result<Status> {
         Command::Validate(a) => validate::run(&a),
         Command::Convert(a) => convert::run(&a),
         Command::Render(a) => render::run(&a),
+        Command::Query(a) => query::run(&a),
+        Command::Synth(a) => synth::run(&a),
+        Command::Bake(a) => bake::run(&a),
+        Command::CheckDensity(a) => check_density::run(&a),
+        Command::Calibrate(a) => calibrate::run(&a),
         Command::Mesh(a) => mesh::run(&a),
         Command::Reconstruct(a) => reconstruct::run(&a),
         Command::Adapters(a) => adapters::run(&a),

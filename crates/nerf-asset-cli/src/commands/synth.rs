@@ -1,0 +1,79 @@
+//! `nerf-asset synth`: synthetic assets (seeded random, or analytic scenes known in closed
+//! form), their grids baked from the network so every file is self-consistent.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use nerf_asset_format::Document;
+use nerf_asset_tools::bake::{BakeProgress, BakeStage};
+use nerf_asset_tools::synth::{self, SynthKind, SynthSpec};
+
+use crate::engine::{with_backend, ComputeArgs};
+use crate::exit::Status;
+use crate::output;
+use crate::progress::{self, bytes, duration};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// random, sphere, two-spheres, torus or highlight.
+    pub kind: String,
+    /// The .gltf or .glb file to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// The reference exporter's full shapes (8 x 524288 x 4 table, 512^3 density) instead of small ones.
+    #[arg(long)]
+    pub full: bool,
+    #[command(flatten)]
+    pub compute: ComputeArgs,
+    /// Overwrite OUT if it exists.
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn run(args: &Args) -> Result<Status> {
+    let start = Instant::now();
+    let kind: SynthKind = match args.kind.parse() {
+        Ok(k) => k,
+        Err(e) => bail!("KIND: {e}"),
+    };
+    let ext = output::extension(&args.output)?;
+    if ext != "gltf" && ext != "glb" {
+        bail!("{}: expected a .gltf or .glb output", args.output.display());
+    }
+    output::check_writable(&args.output, &[], args.force)?;
+    let spec = SynthSpec::new(kind, args.full)
+        .with_seed(args.seed)
+        .with_conventions(args.compute.conventions()?);
+    let backend = args.compute.backend()?;
+    let bar = progress::bar(0, "bake");
+    let mut on_progress = |p: BakeProgress| {
+        bar.set_length(p.total);
+        bar.set_position(p.done);
+        bar.set_message(match p.stage {
+            BakeStage::Density => "density nodes",
+            BakeStage::Distance => "distance transform",
+        });
+    };
+    let (asset, report) =
+        with_backend!(&backend, b => synth::synthesize(b, &spec, &mut on_progress))?;
+    bar.finish_and_clear();
+    Document::from_asset(asset).write_path(&args.output)?;
+    let size = std::fs::metadata(&args.output)
+        .map(|m| m.len())
+        .unwrap_or(0);
+    println!(
+        "wrote {} ({kind}, seed {}, {}, density {:?} with {} occupied nodes, distance {:?}) in {} on {}",
+        args.output.display(),
+        args.seed,
+        bytes(size),
+        report.density_shape,
+        report.occupied_nodes,
+        report.distance_shape,
+        duration(start.elapsed()),
+        backend.name()
+    );
+    Ok(Status::Success)
+}
