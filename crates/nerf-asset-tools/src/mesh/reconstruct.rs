@@ -22,7 +22,8 @@
 use fast_surface_nets::ndshape::RuntimeShape;
 use fast_surface_nets::{surface_nets, SurfaceNetsBuffer};
 use glam::Vec3;
-use nerf_asset_core::{Backend, Model};
+use nerf_asset_core::{Backend, GridGeometry, Model};
+use rayon::prelude::*;
 
 use super::simplify::simplify;
 use super::tri::TriMesh;
@@ -47,8 +48,13 @@ pub struct ReconstructOptions {
     pub resolution: usize,
     /// Simplify to at most this many faces (meshoptimizer); `None` keeps the full mesh.
     pub target_faces: Option<usize>,
-    /// Points per backend call (rounded to whole z-slabs).
+    /// Most points per backend call.
     pub batch_points: usize,
+    /// Evaluate the MLP only in blocks where the density grid can show something (SEMANTICS.md
+    /// section 8 occupancy, dilated by one node); elsewhere the renderer skips the space, so
+    /// it is outside. Off: the MLP is evaluated at every node (needed for an asset whose
+    /// density grid was never baked).
+    pub skip_empty: bool,
 }
 
 impl Default for ReconstructOptions {
@@ -57,6 +63,7 @@ impl Default for ReconstructOptions {
             resolution: 256,
             target_faces: None,
             batch_points: 1 << 18,
+            skip_empty: true,
         }
     }
 }
@@ -115,16 +122,87 @@ pub fn reconstruct<B: Backend>(
                 .collect()
         })
     };
-    reconstruct_field(model.bbox_min, model.bbox_max, options, field, progress)
+    let mask = density_mask(model, options.resolution);
+    let mask: Option<&BlockMask<'_>> = if options.skip_empty {
+        Some(&mask)
+    } else {
+        None
+    };
+    reconstruct_masked(
+        model.bbox_min,
+        model.bbox_max,
+        options,
+        field,
+        mask,
+        progress,
+    )
+}
+
+/// Whether any node of a block (inclusive node range `lo..=hi`) may lie in occupied space.
+type BlockMask<'a> = dyn Fn([usize; 3], [usize; 3]) -> bool + Sync + 'a;
+
+/// The block mask of `model`'s density grid for a reconstruction grid of `n` nodes per axis:
+/// true when a density node with `q >= q_tau` lies around any point of the block dilated by
+/// one node (so every edge leaving an occupied node has both ends evaluated). The density
+/// index range is widened by one more node per side to absorb f32 rounding: conservative.
+fn density_mask(model: &Model, n: usize) -> impl Fn([usize; 3], [usize; 3]) -> bool + Sync + '_ {
+    let geo = GridGeometry {
+        shape: model.density.shape,
+        order: model.conventions.grid_order,
+        align: model.conventions.grid_align,
+        bbox_min: model.bbox_min,
+        bbox_max: model.bbox_max,
+    };
+    let (bbox_min, extent) = (model.bbox_min, model.bbox_max - model.bbox_min);
+    let inv = 1.0 / (n.max(2) - 1) as f32;
+    let q_tau = model.q_tau;
+    let data = &model.density.data;
+    move |lo: [usize; 3], hi: [usize; 3]| {
+        if q_tau > 255 || data.len() != geo.len() {
+            return q_tau <= 255;
+        }
+        let node = |i: [usize; 3]| {
+            bbox_min + Vec3::new(i[0] as f32, i[1] as f32, i[2] as f32) * inv * extent
+        };
+        let gmin = geo.continuous_index(node(lo.map(|i| i.saturating_sub(1))));
+        let gmax = geo.continuous_index(node(hi.map(|i| (i + 1).min(n - 1))));
+        let range = |a: usize| {
+            let first = (gmin[a].floor() as usize).saturating_sub(1);
+            let last = (gmax[a].floor() as usize + 2).min(geo.shape[a] - 1);
+            first..=last
+        };
+        for i in range(0) {
+            for j in range(1) {
+                for k in range(2) {
+                    if u32::from(data[geo.index([i, j, k])]) >= q_tau {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
 }
 
 /// Reconstructs the zero level set of `field` (positive = inside) over the bbox: the
 /// backend-independent core of [`reconstruct`], also used with analytic fields in tests.
+/// Every node is evaluated (`skip_empty` needs a density grid and does not apply).
 pub fn reconstruct_field(
     bbox_min: Vec3,
     bbox_max: Vec3,
     options: &ReconstructOptions,
+    field: impl FnMut(&[Vec3]) -> Result<Vec<f32>, MeshError>,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<TriMesh, MeshError> {
+    reconstruct_masked(bbox_min, bbox_max, options, field, None, progress)
+}
+
+fn reconstruct_masked(
+    bbox_min: Vec3,
+    bbox_max: Vec3,
+    options: &ReconstructOptions,
     mut field: impl FnMut(&[Vec3]) -> Result<Vec<f32>, MeshError>,
+    mask: Option<&BlockMask<'_>>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TriMesh, MeshError> {
     let n = options.resolution;
@@ -148,6 +226,7 @@ pub fn reconstruct_field(
         n,
         options.batch_points,
         &mut field,
+        mask,
         progress,
     )?;
 
@@ -221,66 +300,84 @@ fn padded(n: usize) -> usize {
     n + 3
 }
 
+/// Nodes per block edge of the evaluation mask.
+const BLOCK: usize = 8;
+
 /// Samples `field` at the `n^3` nodes into the padded array, x fastest, holding the negated
-/// field (the crate's convention: negative = inside) and `OUTSIDE` in the padding.
+/// field (the crate's convention: negative = inside) and `OUTSIDE` in the padding and in the
+/// blocks `mask` rules out. Work goes by layers of `BLOCK` z-slabs; within a layer the active
+/// blocks' points are evaluated in calls of at most `batch_points`.
 fn sample(
     bbox_min: Vec3,
     extent: Vec3,
     n: usize,
     batch_points: usize,
     field: &mut FieldFn<'_>,
+    mask: Option<&BlockMask<'_>>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Vec<f32>, MeshError> {
     let p = padded(n);
     let mut sdf = vec![OUTSIDE; p * p * p];
     let inv = 1.0 / (n - 1) as f32;
-    // SEMANTICS.md section 8 node positions, computed per axis in the same order.
+    // SEMANTICS.md section 8 node positions (`grid_align: node`).
     let coord: Vec<Vec3> = (0..n)
-        .map(|i| {
-            let t = i as f32 * inv;
-            bbox_min + Vec3::splat(t) * extent
-        })
+        .map(|i| bbox_min + Vec3::splat(i as f32 * inv) * extent)
         .collect();
-    let slabs_per_batch = (batch_points / (n * n)).max(1);
-    let mut pts = Vec::with_capacity(slabs_per_batch * n * n);
-    let mut k0 = 0;
+    let nb = n.div_ceil(BLOCK);
+    let span = |b: usize| b * BLOCK..((b + 1) * BLOCK).min(n);
+    let batch_points = batch_points.max(1);
+    let mut pts = Vec::new();
+    let mut dst = Vec::new();
     progress(Progress {
         stage: Stage::Sample,
         done: 0,
         total: n as u64,
     });
-    while k0 < n {
-        let k1 = (k0 + slabs_per_batch).min(n);
+    for bz in 0..nb {
+        let zs = span(bz);
+        let active: Vec<(usize, usize)> = (0..nb * nb)
+            .into_par_iter()
+            .map(|b| (b / nb, b % nb))
+            .filter(|&(by, bx)| {
+                mask.is_none_or(|m| {
+                    let (x, y) = (span(bx), span(by));
+                    m(
+                        [x.start, y.start, zs.start],
+                        [x.end - 1, y.end - 1, zs.end - 1],
+                    )
+                })
+            })
+            .collect();
         pts.clear();
-        for k in k0..k1 {
-            for j in 0..n {
-                for i in 0..n {
-                    pts.push(Vec3::new(coord[i].x, coord[j].y, coord[k].z));
+        dst.clear();
+        for &(by, bx) in &active {
+            for k in zs.clone() {
+                for j in span(by) {
+                    let row = ((k + 1) * p + (j + 1)) * p + 1;
+                    for i in span(bx) {
+                        pts.push(Vec3::new(coord[i].x, coord[j].y, coord[k].z));
+                        dst.push(row + i);
+                    }
                 }
             }
         }
-        let values = field(&pts)?;
-        if values.len() != pts.len() {
-            return Err(MeshError::Backend(format!(
-                "field returned {} values for {} points",
-                values.len(),
-                pts.len()
-            )));
-        }
-        let mut v = values.iter();
-        for k in k0..k1 {
-            for j in 0..n {
-                let row = ((k + 1) * p + (j + 1)) * p + 1;
-                for (dst, &val) in sdf[row..row + n].iter_mut().zip(&mut v) {
-                    // NaN would poison the vertex interpolation: count it as outside.
-                    *dst = if val.is_nan() { OUTSIDE } else { -val };
-                }
+        for (chunk, idx) in pts.chunks(batch_points).zip(dst.chunks(batch_points)) {
+            let values = field(chunk)?;
+            if values.len() != chunk.len() {
+                return Err(MeshError::Backend(format!(
+                    "field returned {} values for {} points",
+                    values.len(),
+                    chunk.len()
+                )));
+            }
+            for (&d, &val) in idx.iter().zip(&values) {
+                // NaN would poison the vertex interpolation: count it as outside.
+                sdf[d] = if val.is_nan() { OUTSIDE } else { -val };
             }
         }
-        k0 = k1;
         progress(Progress {
             stage: Stage::Sample,
-            done: k0 as u64,
+            done: zs.end as u64,
             total: n as u64,
         });
     }

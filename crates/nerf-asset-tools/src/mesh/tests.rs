@@ -18,6 +18,7 @@ fn analytic_sphere(n: usize, target_faces: Option<usize>) -> TriMesh {
         target_faces,
         // Small batches, so several backend calls fill the volume.
         batch_points: 5000,
+        ..Default::default()
     };
     let mut last = None;
     let mesh = reconstruct_field(
