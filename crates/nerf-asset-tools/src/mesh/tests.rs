@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use glam::Vec3;
+use nerf_asset_core::Backend as _;
 use serde_json::{json, Value};
 
 use super::*;
@@ -444,4 +445,66 @@ fn obj_and_ply_outputs_by_extension() {
         );
         assert!(std::fs::metadata(&out).unwrap().len() > 0);
     }
+}
+
+/// The tools crate's analytic `sphere` (small shapes), baked on the CPU backend.
+fn baked_sphere() -> nerf_asset_format::Asset {
+    use crate::synth::{synthesize, AnalyticKind, SynthKind, SynthSpec};
+    let spec = SynthSpec::new(SynthKind::Analytic(AnalyticKind::Sphere), false);
+    synthesize(&nerf_asset_cpu::Cpu::new(), &spec, &mut |_| {})
+        .unwrap()
+        .0
+}
+
+#[test]
+fn sphere_asset_reconstructs_on_the_cpu_backend() {
+    let asset = baked_sphere();
+    let conventions = nerf_asset_core::Conventions::default();
+    let model = nerf_asset_core::Model::new(&asset, &conventions).unwrap();
+    let n = 40;
+    let cell = (model.bbox_max - model.bbox_min).max_element() / (n - 1) as f32;
+    let mut doc = nerf_asset_format::Document::from_asset(asset);
+    let options = ReconstructOptions {
+        resolution: n,
+        batch_points: 10_000,
+        ..Default::default()
+    };
+    let cpu = nerf_asset_cpu::Cpu::new();
+    let mut stages = Vec::new();
+    let mesh = reconstruct_node(&cpu, &mut doc, 0, &conventions, &options, &mut |p| {
+        stages.push(p.stage)
+    })
+    .unwrap();
+    assert!(stages.contains(&Stage::Sample) && stages.contains(&Stage::Extract));
+    let worst = mesh
+        .positions
+        .iter()
+        .map(|p| (Vec3::from_array(*p).length() - RADIUS).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst <= cell, "vertex {worst} from radius 0.5, cell {cell}");
+    assert_closed_sphere(&mesh, "cpu sphere");
+    // Stored in the asset, f16 / i32, and identical when read back.
+    assert_eq!(stored_mesh(&doc, 0).unwrap(), mesh);
+
+    // The density-grid skip only leaves out space the grid shows empty: same mesh.
+    let prepared = cpu.prepare(&model).unwrap();
+    let everywhere = reconstruct(
+        &cpu,
+        &prepared,
+        &model,
+        &ReconstructOptions {
+            skip_empty: false,
+            ..options.clone()
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(everywhere, mesh);
+
+    // An unbaked (all-empty) density grid shows nothing: nothing is reconstructed unless
+    // the skip is off.
+    let mut blank = model.clone();
+    blank.density.data.fill(0);
+    let none = reconstruct(&cpu, &prepared, &blank, &options, &mut |_| {}).unwrap();
+    assert_eq!(none.face_count(), 0);
 }
