@@ -271,8 +271,10 @@ impl Vec3Reader {
                     }
                     match parse_row(path, *line, t) {
                         Ok(v) => out.push(v),
-                        // A non-numeric first line is a header.
-                        Err(_) if *line == 1 && t.chars().any(|c| c.is_ascii_alphabetic()) => {}
+                        // A first line none of whose fields is a number is a header.
+                        Err(_)
+                            if *line == 1
+                                && t.split(',').all(|f| f.trim().parse::<f32>().is_err()) => {}
                         Err(e) => return Err(e),
                     }
                 }
@@ -727,5 +729,208 @@ fn sample_color(model: &Model, s: &[f32], v: &[f32], diffuse: [f32; 3], ch: usiz
     match model.conventions.color_mode {
         ColorMode::LogitSum => sigmoid(s[1 + ch] + v[ch]),
         ColorMode::Additive | ColorMode::Deferred => (diffuse[ch] + sigmoid(v[ch])).min(1.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{AnalyticKind, SynthKind, SynthSpec};
+    use nerf_asset::cpu::Cpu;
+    use nerf_asset_core::Conventions;
+
+    fn pts() -> Vec<Vec3> {
+        vec![
+            Vec3::new(0.1, -0.25, 0.3),
+            Vec3::new(-0.7, 0.125, 1.0e-7),
+            Vec3::new(0.333_333_34, 0.5, -0.9),
+        ]
+    }
+
+    #[test]
+    fn points_round_trip_in_every_format() {
+        let dir = tempfile::tempdir().unwrap();
+        for ext in ["csv", "json", "npy"] {
+            let p = dir.path().join(format!("pts.{ext}"));
+            write_vec3s(&p, &pts()).unwrap();
+            assert_eq!(read_vec3s(&p).unwrap(), pts(), "{ext}");
+        }
+        // Fortran-order f8 NPY written by hand, as numpy would.
+        let p = dir.path().join("f.npy");
+        let dict = "{'descr': '<f8', 'fortran_order': True, 'shape': (3, 3), }";
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        let mut body = dict.as_bytes().to_vec();
+        while (10 + body.len() + 1) % 64 != 0 {
+            body.push(b' ');
+        }
+        body.push(b'\n');
+        bytes.extend_from_slice(&(body.len() as u16).to_le_bytes());
+        bytes.extend_from_slice(&body);
+        for k in 0..3 {
+            for p in pts() {
+                bytes.extend_from_slice(&(p[k] as f64).to_le_bytes());
+            }
+        }
+        std::fs::write(&p, bytes).unwrap();
+        assert_eq!(read_vec3s(&p).unwrap(), pts());
+        // JSON object form and a CSV with a header and comments.
+        let p = dir.path().join("o.json");
+        std::fs::write(&p, r#"{"points": [[1, 2, 3], [4.5, -6, 0]]}"#).unwrap();
+        assert_eq!(
+            read_vec3s(&p).unwrap(),
+            vec![Vec3::new(1.0, 2.0, 3.0), Vec3::new(4.5, -6.0, 0.0)]
+        );
+        let p = dir.path().join("h.csv");
+        std::fs::write(&p, "x,y,z\n# a comment\n1, 2, 3\n\n4,5,6\n").unwrap();
+        assert_eq!(read_vec3s(&p).unwrap().len(), 2);
+    }
+
+    #[test]
+    fn bad_inputs_name_the_file_and_place() {
+        let dir = tempfile::tempdir().unwrap();
+        let cases = [
+            ("a.csv", "1,2,3\n4,five,6\n", "line 2, field 2"),
+            ("b.csv", "1,2,3\n4,5\n", "line 2"),
+            ("c.csv", "1,2,inf\n", "field 3"),
+            ("d.json", "[[1,2,3],[1,2]]", "[1]"),
+            ("e.json", "[[1,2,3],[1,\"x\",2]]", "[1][1]"),
+            ("f.json", "[[1,2,3]", "line"),
+            ("g.npy", "not an npy file at all", "npy header"),
+        ];
+        for (name, body, place) in cases {
+            let p = dir.path().join(name);
+            std::fs::write(&p, body).unwrap();
+            let e = read_vec3s(&p).unwrap_err().to_string();
+            assert!(e.contains(name) && e.contains(place), "{name}: {e}");
+        }
+        let e = read_vec3s(&dir.path().join("pts.txt"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unsupported"), "{e}");
+        let e = read_vec3s(&dir.path().join("missing.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing.csv"), "{e}");
+    }
+
+    #[test]
+    fn query_results_round_trip_and_match_the_backend() {
+        let cpu = Cpu::new();
+        let spec = SynthSpec::new(SynthKind::Random, false).with_seed(4);
+        let (asset, _) = crate::synth::synthesize(&cpu, &spec, &mut |_| {}).unwrap();
+        let model = Model::new(&asset, &spec.conventions).unwrap();
+        let prepared = cpu.prepare(&model).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let pin = dir.path().join("p.csv");
+        let din = dir.path().join("d.npy");
+        let ds = vec![
+            Vec3::X,
+            Vec3::new(0.0, 3.0, 4.0),
+            Vec3::new(-1.0, -1.0, 0.0),
+        ];
+        write_vec3s(&pin, &pts()).unwrap();
+        write_vec3s(&din, &ds).unwrap();
+        let want = cpu.query(&prepared, &pts(), Some(&ds)).unwrap();
+        let mut tables = Vec::new();
+        for ext in ["csv", "json", "npy"] {
+            let out = dir.path().join(format!("out.{ext}"));
+            let s =
+                run_query(&cpu, &model, &prepared, &pin, Some(&din), &out, &mut |_| {}).unwrap();
+            assert_eq!(s.points, 3);
+            let t = read_table(&out).unwrap();
+            let cols = Columns::query(&model, true);
+            assert_eq!(t.rows.len(), 3);
+            assert!(t.rows.iter().all(|r| r.len() == cols.width()), "{ext}");
+            for (i, r) in t.rows.iter().enumerate() {
+                let ns = model.spatial_outputs();
+                assert_eq!(&r[6..6 + ns], &want.spatial[i * ns..(i + 1) * ns], "{ext}");
+                let color = &r[r.len() - 3..];
+                for ch in 0..3 {
+                    assert!((color[ch] - want.color[i][ch]).abs() < 1e-6, "{ext}");
+                }
+            }
+            tables.push(t.rows);
+        }
+        assert_eq!(tables[0], tables[1]);
+        assert_eq!(tables[0], tables[2]);
+        // Without directions there are no vdep or colour columns.
+        let out = dir.path().join("nodir.csv");
+        run_query(&cpu, &model, &prepared, &pin, None, &out, &mut |_| {}).unwrap();
+        let t = read_table(&out).unwrap();
+        assert_eq!(t.names.unwrap(), Columns::query(&model, false).names());
+        // Mismatched direction count is an error naming the directions file.
+        let short = dir.path().join("short.csv");
+        write_vec3s(&short, &ds[..2]).unwrap();
+        let e = run_query(
+            &cpu,
+            &model,
+            &prepared,
+            &pin,
+            Some(&short),
+            &out,
+            &mut |_| {},
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("short.csv") && e.contains("fewer"), "{e}");
+    }
+
+    #[test]
+    fn analytic_colours_through_the_cpu_backend() {
+        let cpu = Cpu::new();
+        for c in [
+            Conventions::default(),
+            Conventions {
+                color_mode: ColorMode::LogitSum,
+                grid_mode: nerf_asset_core::GridMode::Tcnn,
+                ..Conventions::default()
+            },
+        ] {
+            for kind in [
+                AnalyticKind::Sphere,
+                AnalyticKind::TwoSpheres,
+                AnalyticKind::Highlight,
+            ] {
+                let spec = SynthSpec::new(SynthKind::Analytic(kind), false).with_conventions(c);
+                let (asset, _) = crate::synth::build_unbaked(&spec).unwrap();
+                let model = Model::new(&asset, &c).unwrap();
+                let prepared = cpu.prepare(&model).unwrap();
+                // Points on the surfaces, seen head-on from outside.
+                let mut p = Vec::new();
+                let mut d = Vec::new();
+                let balls: Vec<(Vec3, f32)> = match kind {
+                    AnalyticKind::TwoSpheres => crate::synth::analytic::TWO_SPHERES
+                        .iter()
+                        .map(|b| (Vec3::from(b.center), b.radius))
+                        .collect(),
+                    _ => vec![(Vec3::ZERO, 0.5)],
+                };
+                for (center, r) in balls {
+                    for n in [
+                        Vec3::X,
+                        -Vec3::Y,
+                        Vec3::Z,
+                        Vec3::new(1.0, 1.0, 0.5).normalize(),
+                    ] {
+                        p.push(center + r * n);
+                        d.push(-n);
+                    }
+                }
+                let q = cpu.query(&prepared, &p, Some(&d)).unwrap();
+                for i in 0..p.len() {
+                    let want = kind.expected_color(p[i], d[i], &c);
+                    for ch in 0..3 {
+                        assert!(
+                            (q.color[i][ch] - want[ch]).abs() < 2e-3,
+                            "{kind:?} {c:?} at {}: {:?} vs {want:?}",
+                            p[i],
+                            q.color[i]
+                        );
+                    }
+                    // sigma dt = 1 on the analytic surface, up to the interpolation error.
+                    assert!(q.sigma[i] > 1.0, "{kind:?}: surface sigma {}", q.sigma[i]);
+                }
+            }
+        }
     }
 }
