@@ -1,8 +1,10 @@
 //! Mesh benches: surface extraction alone (analytic field) and full reconstruction of a
 //! reference-shaped asset on the CPU backend with 2 threads (the 20 s budget at 256).
 //!
-//! `cargo bench -p nerf-asset-tools --bench mesh` (set `MESH_BENCH_FULL=1` to include the
-//! resolution-256 case, 10 samples of ~10 s each).
+//! `cargo bench -p nerf-asset-tools --bench mesh`. With `MESH_BENCH_FULL=1` it first times
+//! single runs at resolution 256 of the full-size analytic sphere (reference shapes, density
+//! grid baked at 128^3 to keep the setup short), with and without the density-grid skip; a
+//! criterion sample of 10 such runs would take minutes.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use glam::Vec3;
@@ -42,11 +44,10 @@ fn full_reconstruct(c: &mut Criterion) {
     let prepared = cpu.prepare(&model).unwrap();
     let mut g = c.benchmark_group("mesh_reconstruct_full_2_threads");
     g.sample_size(10);
-    let mut sizes = vec![64usize];
     if std::env::var_os("MESH_BENCH_FULL").is_some() {
-        sizes.push(256);
+        time_full_sphere(&cpu);
     }
-    for n in sizes {
+    for n in [64usize] {
         let options = ReconstructOptions {
             resolution: n,
             ..Default::default()
@@ -56,6 +57,36 @@ fn full_reconstruct(c: &mut Criterion) {
         });
     }
     g.finish();
+}
+
+fn time_full_sphere(cpu: &Cpu) {
+    use nerf_asset_tools::bake::{bake, BakeOptions};
+    use nerf_asset_tools::synth::{build_unbaked, AnalyticKind, SynthKind, SynthSpec};
+    let spec = SynthSpec::new(SynthKind::Analytic(AnalyticKind::Sphere), true);
+    let (asset, _) = build_unbaked(&spec).unwrap();
+    let options = BakeOptions {
+        density_shape: Some([128; 3]),
+        distance_shape: Some([32; 3]),
+    };
+    let (asset, _) = bake(cpu, &asset, &spec.conventions, &options, &mut |_| {}).unwrap();
+    let model = Model::new(&asset, &spec.conventions).unwrap();
+    let prepared = cpu.prepare(&model).unwrap();
+    for skip_empty in [true, false] {
+        let options = ReconstructOptions {
+            resolution: 256,
+            skip_empty,
+            ..Default::default()
+        };
+        let start = std::time::Instant::now();
+        let mesh = reconstruct(cpu, &prepared, &model, &options, &mut |_| {}).unwrap();
+        println!(
+            "full-size sphere, resolution 256, {} threads, skip_empty {skip_empty}: {:.2} s, {} vertices, {} faces",
+            cpu.threads(),
+            start.elapsed().as_secs_f64(),
+            mesh.vertex_count(),
+            mesh.face_count()
+        );
+    }
 }
 
 criterion_group!(benches, extract, full_reconstruct);
