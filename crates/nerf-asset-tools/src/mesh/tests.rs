@@ -508,3 +508,34 @@ fn sphere_asset_reconstructs_on_the_cpu_backend() {
     let none = reconstruct(&cpu, &prepared, &blank, &options, &mut |_| {}).unwrap();
     assert_eq!(none.face_count(), 0);
 }
+
+#[test]
+fn malformed_stored_meshes_are_format_validation_errors() {
+    use nerf_asset_format::{validate_asset, Code};
+    let (doc, _) = document_with_sphere();
+    let good = doc.nodes[0].asset.clone();
+    assert!(!validate_asset(&good, 0).has_errors());
+    let mut cases = Vec::new();
+    let mut neg = good.clone();
+    neg.mesh.as_mut().unwrap().faces[1] = -1;
+    cases.push((neg, "mesh_faces", Code::MeshIndex));
+    let mut big = good.clone();
+    let n = big.mesh.as_ref().unwrap().vertex_count() as i32;
+    big.mesh.as_mut().unwrap().faces[0] = n;
+    cases.push((big, "mesh_faces", Code::MeshIndex));
+    let mut odd = good.clone();
+    odd.mesh.as_mut().unwrap().verts.pop();
+    cases.push((odd, "mesh_verts", Code::ShapeMismatch));
+    let mut odd_faces = good;
+    odd_faces.mesh.as_mut().unwrap().faces.pop();
+    cases.push((odd_faces, "mesh_faces", Code::ShapeMismatch));
+    for (asset, field, code) in cases {
+        let report = validate_asset(&asset, 0);
+        let path = format!("nodes[0].extensions.ADOBE_nerf_asset.{field}");
+        assert!(report.contains(code, &path), "{field}: {report:?}");
+        // The writer refuses it too.
+        let mut bad = doc.clone();
+        bad.nodes[0].asset = asset;
+        assert!(bad.to_gltf_bytes().is_err());
+    }
+}
