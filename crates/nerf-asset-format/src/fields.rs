@@ -157,7 +157,7 @@ impl<'r> Fields<'r> {
         };
         let x = f as f32;
         if !x.is_finite() {
-            self.fail(key, Code::NonFinite, format!("{f} is not a finite f32"));
+            self.fail(key, Code::NonFinite, format!("{f:e} is not a finite f32"));
             return None;
         }
         Some(x)
@@ -219,7 +219,7 @@ impl<'r> Fields<'r> {
                 self.fail(
                     key,
                     Code::NonFinite,
-                    format!("element {i} ({f}) is not a finite f32"),
+                    format!("element {i} ({f:e}) is not a finite f32"),
                 );
                 return None;
             }

@@ -7,7 +7,7 @@ use crate::problem::Code;
 use base64::engine::general_purpose::STANDARD;
 use base64::Engine;
 use flate2::Compression;
-use std::io::{self, Read, Write};
+use std::io::{self, Read};
 
 /// The prefix the reference exporter writes and the writer reproduces.
 pub const DATA_URI_PREFIX: &str = "data:application/octet-stream;base64,";
@@ -22,7 +22,7 @@ pub enum Compressed {
 
 /// Strips a data URI's header (everything through the first `,`) when the string starts with
 /// `data:`; otherwise the whole string is base64.
-pub(crate) fn strip_data_uri(s: &str) -> Result<&str, String> {
+pub fn strip_data_uri(s: &str) -> Result<&str, String> {
     if let Some(rest) = s.strip_prefix("data:") {
         match rest.find(',') {
             Some(i) => Ok(&rest[i + 1..]),
@@ -56,26 +56,41 @@ impl DecodeError {
 
 /// Decodes one payload string to exactly `expected` bytes.
 pub(crate) fn decode(s: &str, expected: usize) -> Result<(Vec<u8>, Compressed), DecodeError> {
+    let mut out = vec![0u8; expected];
+    let kind = decode_into(s, &mut out)?;
+    Ok((out, kind))
+}
+
+/// Decodes one payload string into `out`, which has exactly the expected size: compressed
+/// payloads inflate straight into it, so the only other buffer is the base64-decoded bytes.
+pub(crate) fn decode_into(s: &str, out: &mut [u8]) -> Result<Compressed, DecodeError> {
     let b64 = strip_data_uri(s).map_err(DecodeError::Base64)?;
     let bytes = STANDARD
         .decode(b64)
-        .map_err(|e| DecodeError::Base64(format!("invalid base64: {e}")))?;
+        .map_err(|e| DecodeError::Base64(format!("invalid base64: {}", lower(&e.to_string()))))?;
     let kind = detect(&bytes);
     let inflated = match kind {
-        Compressed::Gzip => Some(inflate_gzip(&bytes, expected)),
-        Compressed::Zlib => Some(inflate_zlib(&bytes, expected)),
+        Compressed::Gzip => Some(inflate_gzip(&bytes, out)),
+        Compressed::Zlib => Some(inflate_zlib(&bytes, out)),
         Compressed::Raw => None,
     };
     match inflated {
-        Some(Ok(out)) => Ok((out, kind)),
+        Some(Ok(())) => Ok(kind),
         // A raw array can start with bytes that look like a header; its length decides.
-        Some(Err(_)) if bytes.len() == expected => Ok((bytes, Compressed::Raw)),
+        Some(Err(_)) | None if bytes.len() == out.len() => {
+            out.copy_from_slice(&bytes);
+            Ok(Compressed::Raw)
+        }
         Some(Err(m)) => Err(DecodeError::Compression(m)),
-        None if bytes.len() == expected => Ok((bytes, Compressed::Raw)),
         None => Err(DecodeError::Length {
             actual: bytes.len(),
         }),
     }
+}
+
+/// Library messages in this crate's style: lower-case, no trailing period.
+pub(crate) fn lower(s: &str) -> String {
+    s.trim_end_matches('.').to_lowercase()
 }
 
 fn detect(b: &[u8]) -> Compressed {
@@ -96,28 +111,25 @@ fn is_zlib_header(cmf: u8, flg: u8) -> bool {
         && flg & 0x20 == 0
 }
 
-fn inflate_gzip(bytes: &[u8], expected: usize) -> Result<Vec<u8>, String> {
+fn inflate_gzip(bytes: &[u8], out: &mut [u8]) -> Result<(), String> {
     // Concatenated members are accepted; trailing non-gzip bytes make the decoder fail.
-    read_exact_size(
-        flate2::bufread::MultiGzDecoder::new(bytes),
-        expected,
-        "gzip",
-    )
+    read_exact_size(flate2::bufread::MultiGzDecoder::new(bytes), out, "gzip")
 }
 
-fn inflate_zlib(bytes: &[u8], expected: usize) -> Result<Vec<u8>, String> {
+fn inflate_zlib(bytes: &[u8], out: &mut [u8]) -> Result<(), String> {
     let mut dec = flate2::bufread::ZlibDecoder::new(bytes);
-    let out = read_exact_size(&mut dec, expected, "zlib")?;
+    read_exact_size(&mut dec, out, "zlib")?;
     let trailing = dec.get_ref().len();
     if trailing > 0 {
         return Err(format!("{trailing} trailing bytes after the zlib stream"));
     }
-    Ok(out)
+    Ok(())
 }
 
-/// Reads exactly `expected` bytes and checks that the stream then ends.
-fn read_exact_size<R: Read>(mut r: R, expected: usize, what: &str) -> Result<Vec<u8>, String> {
-    let mut out = vec![0u8; expected];
+/// Fills `out` exactly and checks that the stream then ends: inflation never writes past
+/// the expected size, whatever the stream holds (gzip bombs).
+fn read_exact_size<R: Read>(mut r: R, out: &mut [u8], what: &str) -> Result<(), String> {
+    let expected = out.len();
     let mut filled = 0;
     while filled < expected {
         match r.read(&mut out[filled..]) {
@@ -128,13 +140,18 @@ fn read_exact_size<R: Read>(mut r: R, expected: usize, what: &str) -> Result<Vec
             }
             Ok(n) => filled += n,
             Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(format!("{what} stream is corrupt: {e}")),
+            Err(e) => {
+                return Err(format!(
+                    "{what} stream is corrupt: {}",
+                    lower(&e.to_string())
+                ))
+            }
         }
     }
     let mut extra = [0u8; 1];
     loop {
         match r.read(&mut extra) {
-            Ok(0) => return Ok(out),
+            Ok(0) => return Ok(()),
             Ok(_) => {
                 return Err(format!(
                     "{what} stream inflates to more than the expected {expected} bytes"
@@ -143,34 +160,112 @@ fn read_exact_size<R: Read>(mut r: R, expected: usize, what: &str) -> Result<Vec
             Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
             Err(e) => {
                 return Err(format!(
-                    "{what} stream is corrupt after {expected} bytes: {e}"
+                    "{what} stream is corrupt after {expected} bytes (trailing data?): {}",
+                    lower(&e.to_string())
                 ))
             }
         }
     }
 }
 
-/// Encodes bytes as a data URI, gzip-compressed or raw.
-pub(crate) fn encode(bytes: &[u8], gzip: bool, level: Compression) -> String {
-    let compressed;
-    let payload: &[u8] = if gzip {
-        let mut enc =
-            flate2::write::GzEncoder::new(Vec::with_capacity(bytes.len() / 2 + 64), level);
-        // Writing to a Vec cannot fail.
-        enc.write_all(bytes).expect("write to vec");
-        compressed = enc.finish().expect("write to vec");
-        &compressed
+/// Bytes per independently compressed piece of a parallel gzip stream.
+const PIECE: usize = 4 << 20;
+
+/// gzip at `level` (0 ..= 9): one standard gzip member, compressed in parallel the way pigz
+/// does it. Each 4 MiB piece is deflated on its own and ends with a sync flush (byte-aligned,
+/// not final); the last piece ends the stream. Any inflater reads it as a single stream.
+pub fn gzip(bytes: &[u8], level: u32) -> Vec<u8> {
+    use rayon::prelude::*;
+    let level = Compression::new(level.min(9));
+    let pieces: Vec<&[u8]> = if bytes.is_empty() {
+        vec![bytes]
     } else {
-        bytes
+        bytes.chunks(PIECE).collect()
     };
-    let mut s = String::with_capacity(DATA_URI_PREFIX.len() + payload.len().div_ceil(3) * 4);
+    let last = pieces.len() - 1;
+    let parts: Vec<(Vec<u8>, crc32fast::Hasher)> = pieces
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut crc = crc32fast::Hasher::new();
+            crc.update(p);
+            (deflate_piece(p, level, i == last), crc)
+        })
+        .collect();
+    let mut crc = crc32fast::Hasher::new();
+    let mut out = Vec::with_capacity(18 + parts.iter().map(|p| p.0.len()).sum::<usize>());
+    // Header: magic, deflate, no flags, mtime 0, no extra flags, OS unknown.
+    out.extend_from_slice(&[0x1f, 0x8b, 8, 0, 0, 0, 0, 0, 0, 255]);
+    for (data, c) in &parts {
+        out.extend_from_slice(data);
+        crc.combine(c);
+    }
+    out.extend_from_slice(&crc.finalize().to_le_bytes());
+    out.extend_from_slice(&(bytes.len() as u32).to_le_bytes());
+    out
+}
+
+/// Raw deflate of one piece: sync-flushed, or finished when it is the last.
+fn deflate_piece(input: &[u8], level: Compression, last: bool) -> Vec<u8> {
+    use flate2::{Compress, FlushCompress, Status};
+    let mut c = Compress::new(level, false);
+    let mut out = Vec::with_capacity(input.len() + input.len() / 8 + 1024);
+    let flush = if last {
+        FlushCompress::Finish
+    } else {
+        FlushCompress::Sync
+    };
+    loop {
+        if out.capacity() - out.len() < 1024 {
+            out.reserve(out.capacity() / 2 + 1024);
+        }
+        let consumed = c.total_in() as usize;
+        // Compressing into a Vec with spare room cannot fail.
+        let status = c
+            .compress_vec(&input[consumed..], &mut out, flush)
+            .expect("deflate into a vec");
+        let all_in = c.total_in() as usize == input.len();
+        // A flush is complete when the compressor stops short of filling the output.
+        let done = if last {
+            status == Status::StreamEnd
+        } else {
+            all_in && out.len() < out.capacity()
+        };
+        if done {
+            return out;
+        }
+    }
+}
+
+/// `data:application/octet-stream;base64,` followed by standard padded base64 of `bytes`.
+pub fn data_uri(bytes: &[u8]) -> String {
+    let mut s = String::with_capacity(DATA_URI_PREFIX.len() + bytes.len().div_ceil(3) * 4);
     s.push_str(DATA_URI_PREFIX);
-    STANDARD.encode_string(payload, &mut s);
+    STANDARD.encode_string(bytes, &mut s);
     s
 }
 
+/// Decodes a payload string (data URI or bare base64; raw, gzip or zlib) to exactly
+/// `expected` bytes, as the reader does. For tools and tests that inspect written files.
+pub fn decode_payload(s: &str, expected: usize) -> Result<Vec<u8>, String> {
+    decode(s, expected).map(|(b, _)| b).map_err(|e| match e {
+        DecodeError::Base64(m) | DecodeError::Compression(m) => m,
+        DecodeError::Length { actual } => format!("decoded {actual} bytes, expected {expected}"),
+    })
+}
+
+/// Encodes bytes as a data URI, gzip-compressed or raw.
+pub(crate) fn encode(bytes: &[u8], compress: bool, level: u32) -> String {
+    if compress {
+        data_uri(&gzip(bytes, level))
+    } else {
+        data_uri(bytes)
+    }
+}
+
 /// Little-endian byte conversions. Payload bytes are unaligned, so no casts.
-pub(crate) mod le {
+#[allow(missing_docs)]
+pub mod le {
     use half::f16;
 
     pub fn to_f32(b: &[u8]) -> Vec<f32> {
@@ -189,19 +284,32 @@ pub(crate) mod le {
             .collect()
     }
     pub fn from_f32(v: &[f32]) -> Vec<u8> {
-        v.iter().flat_map(|x| x.to_le_bytes()).collect()
+        let mut out = Vec::with_capacity(v.len() * 4);
+        for x in v {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        out
     }
     pub fn from_i32(v: &[i32]) -> Vec<u8> {
-        v.iter().flat_map(|x| x.to_le_bytes()).collect()
+        let mut out = Vec::with_capacity(v.len() * 4);
+        for x in v {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        out
     }
     pub fn from_f16(v: &[f16]) -> Vec<u8> {
-        v.iter().flat_map(|x| x.to_le_bytes()).collect()
+        let mut out = Vec::with_capacity(v.len() * 2);
+        for x in v {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+        out
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::io::Write;
 
     fn gz(b: &[u8]) -> Vec<u8> {
         let mut e = flate2::write::GzEncoder::new(Vec::new(), Compression::default());
@@ -256,6 +364,22 @@ mod tests {
         assert_eq!(decode("data:abc", 4).unwrap_err().code(), Code::BadBase64);
         // Unpadded base64 is rejected.
         assert_eq!(decode("AAE", 2).unwrap_err().code(), Code::BadBase64);
+    }
+
+    #[test]
+    fn parallel_gzip_is_one_standard_member() {
+        use std::io::Read;
+        for n in [0usize, 1, 1000, PIECE, PIECE * 2 + 12345] {
+            let data: Vec<u8> = (0..n).map(|i| ((i * 7919) % 251 / 50) as u8).collect();
+            let gz = gzip(&data, 6);
+            // GzDecoder reads a single member only, and checks the CRC and length.
+            let mut back = Vec::new();
+            flate2::read::GzDecoder::new(&gz[..])
+                .read_to_end(&mut back)
+                .unwrap();
+            assert_eq!(back, data, "n = {n}");
+            assert_eq!(decode(&uri(&gz), n).unwrap().0, data);
+        }
     }
 
     #[test]

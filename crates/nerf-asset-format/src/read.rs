@@ -5,7 +5,7 @@ use crate::asset::{Asset, Grid, HashGrid, Layer, Mesh, Optional, EXTENSION_NAME}
 use crate::document::{AssetNode, Document, LoadTimings, NodeTransform};
 use crate::fields::{type_name, Fields};
 use crate::limits::Limits;
-use crate::payload::{self, le, DecodeError};
+use crate::payload::{self, DecodeError};
 use crate::problem::{Code, Report};
 use crate::validate;
 use half::f16;
@@ -141,7 +141,11 @@ fn split_glb<'a>(bytes: &'a [u8], report: &mut Report) -> Option<(&'a [u8], Opti
     let glb = match gltf::binary::Glb::from_slice(bytes) {
         Ok(g) => g,
         Err(e) => {
-            report.add("", Code::BadGlb, format!("malformed glb: {e}"));
+            report.add(
+                "",
+                Code::BadGlb,
+                format!("malformed glb: {}", payload::lower(&e.to_string())),
+            );
             return None;
         }
     };
@@ -173,7 +177,11 @@ fn validate_gltf(root: &Value, report: &mut Report) -> Option<gltf::json::Root> 
     let typed = match gltf::json::Root::deserialize(root) {
         Ok(r) => r,
         Err(e) => {
-            report.add("", Code::GltfInvalid, format!("invalid gltf: {e}"));
+            report.add(
+                "",
+                Code::GltfInvalid,
+                format!("invalid gltf: {}", payload::lower(&e.to_string())),
+            );
             return None;
         }
     };
@@ -429,9 +437,44 @@ fn decode_nodes(exts: Vec<(usize, Value)>, limits: &Limits, report: &mut Report)
 }
 
 fn decode_job(job: &Job) -> Result<Decoded, (Code, String)> {
-    let expected = job.count * job.elem.size() as usize;
-    let bytes = match payload::decode(&job.data, expected) {
-        Ok((b, _)) => b,
+    // Each field decodes straight into its final, typed buffer (viewed as bytes; the view of
+    // an aligned typed Vec as u8 is always valid, unlike the reverse on payload bytes).
+    let n = job.count;
+    let (decoded, r) = match job.elem {
+        Elem::U8 => {
+            let mut v = vec![0u8; n];
+            let r = payload::decode_into(&job.data, &mut v);
+            (Decoded::U8(v), r)
+        }
+        Elem::F16 => {
+            let mut v = vec![f16::ZERO; n];
+            let r = payload::decode_into(&job.data, bytemuck::cast_slice_mut(&mut v));
+            if cfg!(target_endian = "big") {
+                v.iter_mut()
+                    .for_each(|x| *x = f16::from_bits(u16::from_le(x.to_bits())));
+            }
+            (Decoded::F16(v), r)
+        }
+        Elem::F32 => {
+            let mut v = vec![0f32; n];
+            let r = payload::decode_into(&job.data, bytemuck::cast_slice_mut(&mut v));
+            if cfg!(target_endian = "big") {
+                v.iter_mut()
+                    .for_each(|x| *x = f32::from_bits(u32::from_le(x.to_bits())));
+            }
+            (Decoded::F32(v), r)
+        }
+        Elem::I32 => {
+            let mut v = vec![0i32; n];
+            let r = payload::decode_into(&job.data, bytemuck::cast_slice_mut(&mut v));
+            if cfg!(target_endian = "big") {
+                v.iter_mut().for_each(|x| *x = i32::from_le(*x));
+            }
+            (Decoded::I32(v), r)
+        }
+    };
+    match r {
+        Ok(_) => Ok(decoded),
         Err(e) => {
             let msg = match &e {
                 DecodeError::Base64(m) | DecodeError::Compression(m) => m.clone(),
@@ -443,24 +486,20 @@ fn decode_job(job: &Job) -> Result<Decoded, (Code, String)> {
                     } else {
                         format!("{actual} bytes (not a whole number of {size}-byte values)")
                     };
+                    let product = if dims.len() > 1 {
+                        format!(" = {}", dims.join(" x "))
+                    } else {
+                        String::new()
+                    };
                     format!(
-                        "{have}, expected {} = {} ({} {:?})",
-                        job.count,
-                        dims.join(" x "),
-                        job.shape_key,
-                        job.shape
+                        "{have}, expected {}{product} ({} {:?})",
+                        job.count, job.shape_key, job.shape
                     )
                 }
             };
-            return Err((e.code(), msg));
+            Err((e.code(), msg))
         }
-    };
-    Ok(match job.elem {
-        Elem::U8 => Decoded::U8(bytes),
-        Elem::F16 => Decoded::F16(le::to_f16(&bytes)),
-        Elem::F32 => Decoded::F32(le::to_f32(&bytes)),
-        Elem::I32 => Decoded::I32(le::to_i32(&bytes)),
-    })
+    }
 }
 
 /// Product of a shape, or `None` on overflow.
@@ -653,8 +692,8 @@ fn read_layers(
         let mut one = |part: &str, f: &mut Fields, jobs: &mut Vec<Job>| -> Vec<u64> {
             let key = format!("{prefix}_l{k}_{part}");
             let shape_key = format!("{key}_shape");
-            let shape = f.shape(&shape_key, true);
             let data = f.payload(&key, true, false);
+            let shape = f.shape(&shape_key, true);
             match shape {
                 Some(s)
                     if within(

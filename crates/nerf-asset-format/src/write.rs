@@ -7,7 +7,6 @@ use crate::document::{AssetNode, Document, NodeTransform};
 use crate::error::FormatError;
 use crate::payload::{self, le};
 use crate::validate::validate_asset;
-use flate2::Compression;
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 use std::borrow::Cow;
@@ -84,7 +83,7 @@ fn extension_object(a: &Asset) -> Map<String, Value> {
     let mut encoded: std::collections::HashMap<String, Value> = encs
         .into_par_iter()
         .map(|e| {
-            let s = payload::encode(&e.bytes, e.gzip, Compression::new(LEVEL));
+            let s = payload::encode(&e.bytes, e.gzip, LEVEL);
             (e.key, Value::String(s))
         })
         .collect();
@@ -177,21 +176,24 @@ fn extension_object(a: &Asset) -> Map<String, Value> {
     m
 }
 
+/// Updates the node's transform keys in place (key order is kept, so a rewrite of what was
+/// read gives the same bytes).
 fn set_transform(node: &mut Map<String, Value>, t: &NodeTransform) {
-    for k in ["matrix", "translation", "rotation", "scale"] {
-        node.remove(k);
-    }
-    if let Some(v) = t.matrix {
-        node.insert("matrix".into(), f32s(&v));
-    }
-    if let Some(v) = t.translation {
-        node.insert("translation".into(), f32s(&v));
-    }
-    if let Some(v) = t.rotation {
-        node.insert("rotation".into(), f32s(&v));
-    }
-    if let Some(v) = t.scale {
-        node.insert("scale".into(), f32s(&v));
+    let parts: [(&str, Option<Value>); 4] = [
+        ("matrix", t.matrix.map(|v| f32s(&v))),
+        ("translation", t.translation.map(|v| f32s(&v))),
+        ("rotation", t.rotation.map(|v| f32s(&v))),
+        ("scale", t.scale.map(|v| f32s(&v))),
+    ];
+    for (k, v) in parts {
+        match v {
+            Some(v) => {
+                node.insert(k.into(), v);
+            }
+            None => {
+                node.shift_remove(k);
+            }
+        }
     }
 }
 
@@ -262,7 +264,7 @@ impl Document {
         for node in nodes.iter_mut() {
             if let Some(exts) = node.get_mut("extensions").and_then(Value::as_object_mut) {
                 if exts.get(EXTENSION_NAME).is_some_and(Value::is_null) {
-                    exts.remove(EXTENSION_NAME);
+                    exts.shift_remove(EXTENSION_NAME);
                 }
             }
         }
@@ -280,7 +282,7 @@ impl Document {
             };
             match &n.name {
                 Some(name) => node.insert("name".into(), Value::String(name.clone())),
-                None => node.remove("name"),
+                None => node.shift_remove("name"),
             };
             set_transform(node, &n.transform);
             let exts = node.entry("extensions").or_insert_with(|| json!({}));
@@ -296,7 +298,7 @@ impl Document {
                     .and_then(Value::as_object)
                     .is_some_and(Map::is_empty)
                 {
-                    node.remove("extensions");
+                    node.shift_remove("extensions");
                 }
             }
         }
@@ -320,10 +322,7 @@ impl Document {
                     .and_then(Value::as_object_mut)
                 {
                     if !b0.contains_key("uri") {
-                        b0.insert(
-                            "uri".into(),
-                            Value::String(payload::encode(bin, false, Compression::none())),
-                        );
+                        b0.insert("uri".into(), Value::String(payload::encode(bin, false, 0)));
                     }
                 }
             }
@@ -386,7 +385,19 @@ impl Document {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
         };
-        let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io_err)?;
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(".nerf-asset-").suffix(".tmp");
+        // A temp file is private (0600); the result gets the usual 0644, or the permissions
+        // of the file it replaces.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let perms = std::fs::metadata(path)
+                .map(|m| m.permissions())
+                .unwrap_or_else(|_| std::fs::Permissions::from_mode(0o644));
+            builder.permissions(perms);
+        }
+        let mut tmp = builder.tempfile_in(dir).map_err(io_err)?;
         tmp.write_all(&bytes).map_err(io_err)?;
         tmp.as_file().sync_all().map_err(io_err)?;
         tmp.persist(path).map_err(|e| io_err(e.error))?;

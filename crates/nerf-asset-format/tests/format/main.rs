@@ -1,0 +1,7 @@
+//! Round trips (.gltf and .glb, random shapes and values), an asset written by hand the way
+//! the reference exporter writes it, robustness against mutated bytes, the full-size asset.
+
+mod exporter_style;
+mod full_size;
+mod robustness;
+mod round_trip;
