@@ -33,14 +33,7 @@ fn tone_scale(o: &RenderOptions) -> Result<[f32; 3], BackendError> {
         }
         .into());
     }
-    // TEMPORARY until core's colour.rs (Tone) lands on main: only k = 1 at 6500 K.
-    if o.color_temperature != 6500.0 {
-        return Err(BackendError::InvalidInput(
-            "colour temperature other than 6500 K needs core's Tone (not merged yet)".into(),
-        ));
-    }
-    let e = (o.exposure as f64 / o.gamma as f64).exp2() as f32;
-    Ok([e; 3])
+    Ok(nerf_asset_core::Tone::new(o.exposure, o.gamma, o.color_temperature).scale)
 }
 
 fn v4(v: glam::Vec3, w: f32) -> [f32; 4] {

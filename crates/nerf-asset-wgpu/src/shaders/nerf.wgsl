@@ -489,20 +489,28 @@ fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
     if (P.split == 0u || P.color_mode != 2u) {
         encode_dir(d);
     }
+    var tr = 1.0;
+    var color = vec3<f32>(0.0);
+    var wt = 0.0;
+    var wsum = 0.0;
+    var steps = 0u;
+    var evaluated = 0u;
+    var skip_occ = 0u;
+    var skip_dist = 0u;
     var t = t0;
     var guard = 0u;
     // A step that no longer changes t in f32 ends the ray, as on the CPU; the guard is a last
     // resort against a hung device.
     while (t < t1 && guard < 4000000u) {
         guard++;
-        r.steps++;
+        steps++;
         let tm = t + dt * 0.5;
         let p = o + tm * d;
         if (dist_skip) {
             let s = distance_at(p);
             if (s > m + dt) {
                 let tn = t + (s - m);
-                r.skip_dist++;
+                skip_dist++;
                 if (tn <= t) {
                     break;
                 }
@@ -512,21 +520,21 @@ fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
         }
         if (occ_skip && !occupied(p)) {
             let tn = t + dt;
-            r.skip_occ++;
+            skip_occ++;
             if (tn <= t) {
                 break;
             }
             t = tn;
             continue;
         }
-        r.evaluated++;
+        evaluated++;
         encode_into(p);
         spatial_mlp();
         let s0 = hbuf[0];
         let s_rgb = vec3<f32>(hbuf[1], hbuf[2], hbuf[3]);
         let sigma = exp(min(s0, 15.0));
         let alpha = 1.0 - exp(-sigma * dt);
-        let w = r.tr * alpha;
+        let w = tr * alpha;
         // Features after activation move to the front of hbuf (reads stay ahead of writes).
         for (var j = 0u; j < nf; j++) {
             hbuf[j] = feature_act(hbuf[4u + j]);
@@ -552,16 +560,24 @@ fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
                 let z = s_rgb + v;
                 c = vec3<f32>(sigmoid(z.x), sigmoid(z.y), sigmoid(z.z));
             }
-            r.color += w * c;
+            color += w * c;
         }
-        r.tr *= 1.0 - alpha;
-        r.wt += w * tm;
-        r.wsum += w;
+        tr *= 1.0 - alpha;
+        wt += w * tm;
+        wsum += w;
         t += dt;
-        if (r.tr < 1.0 / 255.0) {
+        if (tr < 1.0 / 255.0) {
             break;
         }
     }
+    r.tr = tr;
+    r.color = color;
+    r.wt = wt;
+    r.wsum = wsum;
+    r.steps = steps;
+    r.evaluated = evaluated;
+    r.skip_occ = skip_occ;
+    r.skip_dist = skip_dist;
     if (deferred && acc_a > 0.0) {
         for (var j = 0u; j < nf; j++) {
             hbuf[j] = fsum[j] / acc_a;

@@ -1,0 +1,63 @@
+//! The one wgpu device the whole test binary shares, and the skip rules: no adapter skips
+//! with one loud line unless `NERF_ASSET_REQUIRE_GPU=1`; known driver problems are data
+//! ([`KNOWN_PROBLEMS`]), never `#[ignore]`.
+
+use std::sync::OnceLock;
+
+use nerf_asset_wgpu::Wgpu;
+
+/// (adapter-name substring, driver substring, test-name substring, why).
+pub const KNOWN_PROBLEMS: &[(&str, &str, &str, &str)] = &[
+    // Mesa llvmpipe/lavapipe (seen with 22.3.6, LLVM 15) caps the loop iterations of one
+    // invocation (gallivm's loop limiter, ~32k here, shared by nested loops): a ray that
+    // evaluates a few hundred MLP samples silently stops marching. Renders with the skips on
+    // over solid assets stay under it (and pass); brute-force and foggy random renders do not.
+    (
+        "llvmpipe",
+        "",
+        "differential::render",
+        "llvmpipe loop-iteration limit truncates long rays",
+    ),
+    (
+        "llvmpipe",
+        "",
+        "wgpu::solid_sphere_skips_agree",
+        "llvmpipe loop-iteration limit truncates the brute-force render",
+    ),
+];
+
+static GPU: OnceLock<Result<Wgpu, String>> = OnceLock::new();
+
+/// Whether CI demands a GPU (`NERF_ASSET_REQUIRE_GPU=1`).
+pub fn required() -> bool {
+    std::env::var("NERF_ASSET_REQUIRE_GPU").is_ok_and(|v| v == "1")
+}
+
+/// The shared backend, or `None` (after printing why) when the test must skip.
+/// Panics when no adapter exists and a GPU is required.
+pub fn wgpu_for(test: &str) -> Option<Wgpu> {
+    let g = GPU.get_or_init(|| Wgpu::new().map_err(|e| e.to_string()));
+    match g {
+        Ok(w) => {
+            let a = w.adapter();
+            for (name, driver, t, why) in KNOWN_PROBLEMS {
+                if a.name.contains(name)
+                    && format!("{} {}", a.driver, a.driver_info).contains(driver)
+                    && test.contains(t)
+                {
+                    eprintln!(
+                        "SKIPPED {test} on {}: known driver problem: {why}",
+                        a.describe()
+                    );
+                    return None;
+                }
+            }
+            Some(w.clone())
+        }
+        Err(e) if required() => panic!("NERF_ASSET_REQUIRE_GPU=1 but no wgpu adapter: {e}"),
+        Err(e) => {
+            eprintln!("SKIPPED {test}: NO GPU ADAPTER ({e}); set NERF_ASSET_REQUIRE_GPU=1 to make this a failure");
+            None
+        }
+    }
+}
