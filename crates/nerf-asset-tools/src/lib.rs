@@ -10,6 +10,7 @@
 pub mod bake;
 pub mod calibrate;
 pub mod check_density;
+pub mod compare;
 pub mod edt;
 pub mod error;
 pub mod images;
