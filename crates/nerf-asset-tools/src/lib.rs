@@ -13,6 +13,7 @@ pub mod check_density;
 pub mod compare;
 pub mod edt;
 pub mod error;
+pub mod fixtures;
 pub mod images;
 pub mod mesh;
 pub mod query_io;
