@@ -760,7 +760,7 @@ mod tests {
         let dict = "{'descr': '<f8', 'fortran_order': True, 'shape': (3, 3), }";
         let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
         let mut body = dict.as_bytes().to_vec();
-        while (10 + body.len() + 1) % 64 != 0 {
+        while !(10 + body.len() + 1).is_multiple_of(64) {
             body.push(b' ');
         }
         body.push(b'\n');
@@ -845,8 +845,8 @@ mod tests {
                 let ns = model.spatial_outputs();
                 assert_eq!(&r[6..6 + ns], &want.spatial[i * ns..(i + 1) * ns], "{ext}");
                 let color = &r[r.len() - 3..];
-                for ch in 0..3 {
-                    assert!((color[ch] - want.color[i][ch]).abs() < 1e-6, "{ext}");
+                for (c, w) in color.iter().zip(want.color[i]) {
+                    assert!((c - w).abs() < 1e-6, "{ext}");
                 }
             }
             tables.push(t.rows);

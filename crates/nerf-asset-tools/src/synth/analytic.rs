@@ -419,13 +419,14 @@ pub fn build(
             "spatial hidden layers need at least {channels} units"
         )));
     }
-    if kind == AnalyticKind::Highlight {
-        if shape.spatial_features() < 1 || shape.viewdir_pos_freq < 1 || shape.vdep_widths.len() < 2
-        {
-            return Err(err(
-                "needs a spatial feature, a direction frequency and a hidden vdep layer".into(),
-            ));
-        }
+    if kind == AnalyticKind::Highlight
+        && (shape.spatial_features() < 1
+            || shape.viewdir_pos_freq < 1
+            || shape.vdep_widths.len() < 2)
+    {
+        return Err(err(
+            "needs a spatial feature, a direction frequency and a hidden vdep layer".into(),
+        ));
     }
     // Analytic assets keep the default bbox and warp bound (both absent from the file).
     let bbox_min = Vec3::from(nerf_asset_format::defaults::BBOX_MIN);
@@ -548,8 +549,8 @@ fn spatial_layers(
             let last = k + 1 == n;
             for j in 0..channels {
                 if last {
-                    for o in 0..n_out {
-                        l.set(j, o, amat[o][j]);
+                    for (o, row) in amat.iter().enumerate().take(n_out) {
+                        l.set(j, o, row[j]);
                     }
                 } else {
                     l.set(j, j, 1.0);

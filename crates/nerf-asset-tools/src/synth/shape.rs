@@ -118,7 +118,7 @@ impl SynthShape {
         if let Some(r) = self.res.iter().find(|&&r| r == 0 || r > 1 << 24) {
             return bad(format!("resolution {r} outside [1, 2^24]"));
         }
-        if self.encoded_len() % 4 != 0 {
+        if !self.encoded_len().is_multiple_of(4) {
             return bad(format!(
                 "levels x features = {} is not a multiple of 4",
                 self.encoded_len()
@@ -131,7 +131,7 @@ impl SynthShape {
             if widths.is_empty() || widths.len() > 64 {
                 return bad(format!("{name} MLP needs 1 to 64 layers"));
             }
-            if let Some(w) = widths.iter().find(|&&w| w == 0 || w % 4 != 0) {
+            if let Some(w) = widths.iter().find(|&&w| w == 0 || !w.is_multiple_of(4)) {
                 return bad(format!(
                     "{name} layer width {w} is not a positive multiple of 4"
                 ));
@@ -146,7 +146,7 @@ impl SynthShape {
         if self.viewdir_pos_freq > 64 {
             return bad("viewdir_pos_freq must be at most 64".into());
         }
-        if self.vdep_inputs() == 0 || self.vdep_inputs() % 4 != 0 {
+        if self.vdep_inputs() == 0 || !self.vdep_inputs().is_multiple_of(4) {
             return bad(format!(
                 "vdep input width {} (features + 6 x viewdir_pos_freq) is not a positive multiple of 4",
                 self.vdep_inputs()
