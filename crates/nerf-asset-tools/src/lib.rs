@@ -10,8 +10,10 @@
 pub mod bake;
 pub mod calibrate;
 pub mod check_density;
+pub mod compare;
 pub mod edt;
 pub mod error;
+pub mod fixtures;
 pub mod images;
 pub mod mesh;
 pub mod query_io;
