@@ -146,7 +146,7 @@ fn float_row(fixture: &str, stage: &str, a: &[f32], b: &[f32], abs: f32, rel: f3
     let bad = a
         .iter()
         .zip(b)
-        .filter(|(x, y)| !((*x - *y).abs() <= abs + rel * x.abs()))
+        .filter(|(x, y)| (*x - *y).abs() > abs + rel * x.abs() || (*x - *y).is_nan())
         .count();
     let pass = bad == 0 && a.len() == b.len();
     let note = if pass {

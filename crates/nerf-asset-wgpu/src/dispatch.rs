@@ -100,7 +100,7 @@ pub fn launch(
         1
     };
     let what = stage.entry();
-    let limit = gpu.limits.max_storage_buffer_binding_size as u64;
+    let limit = gpu.limits.max_storage_buffer_binding_size;
     for words in [out_words, input.len(), stats_words] {
         if (words as u64) * 4 > limit {
             return Err(BackendError::DeviceLimit {

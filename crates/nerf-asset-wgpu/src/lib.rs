@@ -134,7 +134,7 @@ impl Wgpu {
 
     fn check_binding(&self, what: &'static str, bytes: u64) -> Result<(), BackendError> {
         let l = &self.shared.gpu.limits;
-        let max = (l.max_storage_buffer_binding_size as u64).min(l.max_buffer_size);
+        let max = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
         if bytes > max {
             return Err(BackendError::DeviceLimit {
                 limit: what,

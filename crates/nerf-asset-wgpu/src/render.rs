@@ -26,7 +26,7 @@ pub struct RenderTiming {
 
 /// Per-channel tone scale `2^(x / g) k^(1 / g)` (SEMANTICS.md section 11).
 fn tone_scale(o: &RenderOptions) -> Result<[f32; 3], BackendError> {
-    if !(o.gamma > 0.0) || !o.gamma.is_finite() {
+    if o.gamma.is_nan() || o.gamma <= 0.0 || !o.gamma.is_finite() {
         return Err(CoreError::Option {
             option: "gamma",
             message: format!("{} must be a finite number > 0", o.gamma),

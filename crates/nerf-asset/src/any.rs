@@ -92,7 +92,7 @@ pub enum AnyBackend {
 
 /// A model prepared by an [`AnyBackend`].
 pub enum AnyModel {
-    Cpu(CpuModel),
+    Cpu(Box<CpuModel>),
     #[cfg(feature = "wgpu")]
     Wgpu(nerf_asset_wgpu::WgpuModel),
 }
@@ -185,7 +185,7 @@ impl Backend for AnyBackend {
 
     fn prepare(&self, model: &Model) -> Result<AnyModel, BackendError> {
         match self {
-            AnyBackend::Cpu(b) => b.prepare(model).map(AnyModel::Cpu),
+            AnyBackend::Cpu(b) => b.prepare(model).map(|m| AnyModel::Cpu(Box::new(m))),
             #[cfg(feature = "wgpu")]
             AnyBackend::Wgpu(b) => b.prepare(model).map(AnyModel::Wgpu),
         }
