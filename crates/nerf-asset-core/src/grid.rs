@@ -110,8 +110,9 @@ impl GridGeometry {
     /// The 8 nodes around continuous index `g` (upper index clamped to N - 1).
     #[inline]
     pub fn cell(&self, g: Vec3) -> GridCell {
-        let f = g.floor();
-        let lo = [f.x as usize, f.y as usize, f.z as usize];
+        // g >= 0 after the clamp, so truncation is floor (and avoids a libm call).
+        let lo = [g.x as usize, g.y as usize, g.z as usize];
+        let f = Vec3::new(lo[0] as f32, lo[1] as f32, lo[2] as f32);
         let hi = [
             (lo[0] + 1).min(self.shape[0] - 1),
             (lo[1] + 1).min(self.shape[1] - 1),
@@ -124,25 +125,33 @@ impl GridGeometry {
         }
     }
 
+    /// The q of the 8 nodes in corner order.
+    #[inline]
+    pub fn corner_qs(&self, data: &[u8], cell: &GridCell) -> [u8; 8] {
+        std::array::from_fn(|b| data[self.index(cell.corner(b))])
+    }
+
     /// Trilinear blend of `q / 255` over the 8 nodes, corners summed in order 0..7 from 0.
     #[inline]
     pub fn sample_unit(&self, data: &[u8], cell: &GridCell) -> f32 {
-        let mut acc = 0.0f32;
-        for b in 0..8 {
-            let q = data[self.index(cell.corner(b))];
-            acc += corner_weight(cell.frac, b) * (q as f32 / 255.0);
-        }
-        acc
+        blend_unit(&self.corner_qs(data, cell), cell.frac)
     }
 
     /// Largest q of the 8 nodes.
     #[inline]
     pub fn max_q(&self, data: &[u8], cell: &GridCell) -> u8 {
-        (0..8)
-            .map(|b| data[self.index(cell.corner(b))])
-            .max()
-            .unwrap_or(0)
+        self.corner_qs(data, cell).into_iter().max().unwrap_or(0)
     }
+}
+
+/// Trilinear blend of `q / 255` of the 8 corner values (corner order), summed in order from 0.
+#[inline]
+pub fn blend_unit(qs: &[u8; 8], frac: Vec3) -> f32 {
+    let mut acc = 0.0f32;
+    for (b, &q) in qs.iter().enumerate() {
+        acc += corner_weight(frac, b) * (q as f32 / 255.0);
+    }
+    acc
 }
 
 /// Section 8 occupancy of a point whose 8 surrounding density nodes have largest q `max_q`.

@@ -93,8 +93,10 @@ pub fn level_coords(mode: GridMode, u: Vec3, res: u32) -> (UVec3, Vec3) {
         GridMode::UniformHash => u * r,
         GridMode::Tcnn => u * (r - 1.0) + Vec3::splat(0.5),
     };
-    let c = x.floor();
-    (c.as_uvec3(), x - c)
+    // x >= 0 (u is clamped to [0, 1]), so truncation is floor; it avoids a libm call on
+    // targets without SSE4.1.
+    let c = x.as_uvec3();
+    (c, x - c.as_vec3())
 }
 
 /// Trilinear corner weight of corner `b` (bit 0 = x, bit 1 = y, bit 2 = z).

@@ -91,4 +91,27 @@ fn main() {
     measure("query coherent", n, 20, || {
         drop(cpu.query(&m, &coh, Some(&dirs)).unwrap())
     });
+
+    let mut shapes = Shapes::full();
+    shapes.density_shape = [128, 128, 128];
+    shapes.distance_shape = [64, 64, 64];
+    let asset = nerf_asset_cpu::testing::solid_box(&shapes);
+    let m = cpu
+        .prepare(&Model::new(&asset, &Conventions::default()).unwrap())
+        .unwrap();
+    let o = nerf_asset_core::RenderOptions::from_asset(&asset);
+    let (p, _) = nerf_asset_core::resolve_orbit(&asset, &Default::default());
+    let cam = Camera::orbit(&p, 800, 800);
+    let mut stats = Default::default();
+    measure("render 800^2 (rays)", 640_000, 3, || {
+        stats = cpu.render(&m, &cam, &o).unwrap().stats;
+    });
+    let s: nerf_asset_core::RenderStats = stats;
+    println!(
+        "  samples/ray {:.2}, steps/ray {:.2}, distance jumps/ray {:.2}, occupancy skips/ray {:.2}",
+        s.samples_evaluated as f64 / s.rays as f64,
+        s.steps as f64 / s.rays as f64,
+        s.skipped_distance as f64 / s.rays as f64,
+        s.skipped_occupancy as f64 / s.rays as f64
+    );
 }

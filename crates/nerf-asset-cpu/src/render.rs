@@ -9,7 +9,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::Vec3;
-use nerf_asset_core::grid::{distance_value, occupied};
+use nerf_asset_core::grid::{blend_unit, distance_value, occupied};
 use nerf_asset_core::ray::{
     alpha, distance_jump, final_pixel, sample_point, slab, subpixel, MIN_TRANSMITTANCE,
 };
@@ -53,6 +53,18 @@ struct Ray {
     cd: [f32; 3],
     pixel: u32,
     done: bool,
+    /// Lower nodes of the density / distance cells last looked up (`u32::MAX`: none), and
+    /// what they gave: consecutive steps mostly stay in one cell.
+    occ_lo: [u32; 3],
+    occ: bool,
+    dist_lo: [u32; 3],
+    dist_qs: [u8; 8],
+}
+
+const NO_CELL: [u32; 3] = [u32::MAX; 3];
+
+fn lo_key(lo: [usize; 3]) -> [u32; 3] {
+    lo.map(|v| v as u32)
 }
 
 struct Scratch {
@@ -260,6 +272,8 @@ fn start_ray(job: &Job, o: Vec3, d: Vec3, pixel: u32) -> Ray {
         tr: 1.0,
         pixel,
         done: true,
+        occ_lo: NO_CELL,
+        dist_lo: NO_CELL,
         ..Ray::default()
     };
     if let Some((t0, t1)) = slab(o, d, c.bbox_min, c.bbox_max) {
@@ -282,10 +296,12 @@ fn advance(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Option<Vec3> {
         stats.steps += 1;
         if job.o.distance_skip {
             let g = &job.m.distance;
-            let s = distance_value(
-                c.distance.max,
-                g.sample_unit(&c.distance.data, &g.cell(g.continuous_index(p))),
-            );
+            let cell = g.cell(g.continuous_index(p));
+            if lo_key(cell.lo) != ray.dist_lo {
+                ray.dist_lo = lo_key(cell.lo);
+                ray.dist_qs = g.corner_qs(&c.distance.data, &cell);
+            }
+            let s = distance_value(c.distance.max, blend_unit(&ray.dist_qs, cell.frac));
             if let Some(t) = distance_jump(ray.t, s, c.distance_spacing, dt) {
                 stats.skipped_distance += 1;
                 if t <= ray.t {
@@ -297,8 +313,12 @@ fn advance(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Option<Vec3> {
         }
         if job.o.occupancy_skip {
             let g = &job.m.density;
-            let q = g.max_q(&c.density.data, &g.cell(g.continuous_index(p)));
-            if !occupied(q, c.q_tau) {
+            let cell = g.cell(g.continuous_index(p));
+            if lo_key(cell.lo) != ray.occ_lo {
+                ray.occ_lo = lo_key(cell.lo);
+                ray.occ = occupied(g.max_q(&c.density.data, &cell), c.q_tau);
+            }
+            if !ray.occ {
                 stats.skipped_occupancy += 1;
                 let t = ray.t + dt;
                 if t <= ray.t {
