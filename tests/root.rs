@@ -13,3 +13,4 @@ mod wgpu {
 }
 
 mod facade;
+mod golden;
