@@ -129,7 +129,10 @@ impl AnyBackend {
                 let model = backend
                     .prepare(model)
                     .context("preparing the model on the cpu")?;
-                Engine::Cpu { backend, model }
+                Engine::Cpu {
+                    backend,
+                    model: Box::new(model),
+                }
             }
             AnyBackend::Wgpu(backend) => {
                 let model = backend
@@ -145,7 +148,8 @@ impl AnyBackend {
 pub enum Engine {
     Cpu {
         backend: Cpu,
-        model: nerf_asset_cpu::CpuModel,
+        // Boxed: the CPU model is much larger than the wgpu handle.
+        model: Box<nerf_asset_cpu::CpuModel>,
     },
     Wgpu {
         backend: Wgpu,
