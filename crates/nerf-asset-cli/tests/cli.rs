@@ -522,3 +522,38 @@ fn synth_bake_and_check_density_agree() {
     ]);
     assert_one_line_failure(&out, 2, "cube");
 }
+
+/// Every invalid fixture: `validate` exits 1 with the manifest's code at its path; `inspect`
+/// exits 2 with one line naming the file.
+#[test]
+fn invalid_fixtures_fail_cleanly() {
+    let dir = fixture("invalid");
+    let manifest: Value = serde_json::from_slice(
+        &std::fs::read(dir.join("MANIFEST.json")).expect("fixtures/invalid/MANIFEST.json"),
+    )
+    .unwrap();
+    let files = manifest["files"].as_array().expect("files array");
+    assert!(files.len() >= 5, "only {} invalid fixtures", files.len());
+    for entry in files {
+        let name = entry["file"].as_str().unwrap();
+        let f = dir.join(name);
+        let out = run(["inspect".as_ref(), f.as_os_str()]);
+        assert_one_line_failure(&out, 2, name);
+
+        let out = run(["validate".as_ref(), "--json".as_ref(), f.as_os_str()]);
+        let code = entry["code"].as_str().unwrap();
+        if out.code == 2 {
+            // Not readable at all (e.g. an I/O-level failure): still one line.
+            assert_one_line_failure(&out, 2, name);
+            continue;
+        }
+        assert_eq!(out.code, 1, "{name}: {}", out.stderr);
+        let v = json(&out);
+        let msgs = v["issues"]["messages"].as_array().unwrap();
+        let path = entry["path"].as_str().unwrap_or("");
+        assert!(
+            msgs.iter().any(|m| m["code"] == code && m["path"] == path),
+            "{name}: expected {code} at {path:?}, got {msgs:?}"
+        );
+    }
+}

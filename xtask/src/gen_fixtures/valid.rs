@@ -10,6 +10,8 @@ use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::{Asset, Document};
 use serde_json::{json, Value};
 
+use nerf_asset_tools::synth::{synthesize, SynthKind, SynthSpec};
+
 use super::Files;
 
 const DIR: &str = "fixtures/valid";
@@ -78,9 +80,35 @@ fn assets() -> Vec<Valid> {
     ]
 }
 
+/// Analytic scenes (closed-form appearance) from `nerf_asset_tools::synth`, small shapes.
+///
+/// Baked on the CPU backend's generic (non-SIMD) path with one thread, so the bytes are the
+/// same on every x86_64 machine whatever its vector units: the freshness check stays exact.
+fn analytic_assets() -> Result<Vec<Valid>> {
+    let cpu = nerf_asset_cpu::Cpu::with_threads(1)?.without_simd();
+    let mut out = Vec::new();
+    for (file, kind) in [("sphere", "sphere"), ("two-spheres", "two-spheres")] {
+        let kind: SynthKind = kind.parse().map_err(|e| anyhow::anyhow!("{e}"))?;
+        let spec = SynthSpec::new(kind, false);
+        let (asset, _) =
+            synthesize(&cpu, &spec, &mut |_| {}).with_context(|| format!("synthesizing {file}"))?;
+        out.push(Valid {
+            file,
+            made_by: format!(
+                "nerf_asset_tools::synth::synthesize({kind:?}, small, seed {}), baked on the CPU backend (generic path)",
+                spec.seed
+            ),
+            asset,
+        });
+    }
+    Ok(out)
+}
+
 pub fn add(files: &mut Files) -> Result<()> {
     let mut manifest = Vec::new();
-    for v in assets() {
+    let mut all = assets();
+    all.extend(analytic_assets()?);
+    for v in all {
         let doc = Document::from_asset(v.asset);
         let gltf = doc
             .to_gltf_bytes()
