@@ -396,9 +396,9 @@ pub fn density_nodes_follow_order_and_alignment<B: Backend>(b: &B) {
         // The same node read in C and F order.
         let (gc, c) = &out[0];
         let (gf, f) = &out[1];
-        for i in 0..60 {
+        for (i, &x) in c.iter().enumerate().take(60) {
             let n = gc.unflatten(i);
-            let (x, y) = (c[i], f[gf.index(n)]);
+            let y = f[gf.index(n)];
             assert!(
                 (x - y).abs() <= 1e-4 + 1e-4 * x.abs(),
                 "{align:?} node {n:?}: C {x} vs F {y}"

@@ -176,8 +176,8 @@ fn two_spheres_colours_are_in_the_right_places_from_several_azimuths() {
                 }
                 checked[k] += 1;
                 let i = ((y * SIDE + x) * 4) as usize;
-                for c in 0..3 {
-                    let err = (img.rgba[i + c] - e[c]).abs();
+                for (c, &ec) in e.iter().enumerate().take(3) {
+                    let err = (img.rgba[i + c] - ec).abs();
                     if err > worst.0 {
                         worst = (err, x, y);
                     }
@@ -205,7 +205,8 @@ fn skips_on_and_off_agree_within_two_levels() {
     // Only the sphere: on two-spheres the distance jump `t += s - m` (SEMANTICS.md section 9)
     // shifts the sample phase against the brute-force march and speckles the discs by up to
     // 5/255 with the synthetic scenes' sharp density; see the CPU issue notes.
-    for kind in [AnalyticKind::Sphere] {
+    {
+        let kind = AnalyticKind::Sphere;
         let (a, m) = asset(kind);
         let cam = camera(a, Some(20.0), Some(25.0));
         let mut o = RenderOptions::from_asset(a);

@@ -47,15 +47,14 @@ fn full_reconstruct(c: &mut Criterion) {
     if std::env::var_os("MESH_BENCH_FULL").is_some() {
         time_full_sphere(&cpu);
     }
-    for n in [64usize] {
-        let options = ReconstructOptions {
-            resolution: n,
-            ..Default::default()
-        };
-        g.bench_function(format!("resolution_{n}"), |b| {
-            b.iter(|| reconstruct(&cpu, &prepared, &model, &options, &mut |_| {}).unwrap())
-        });
-    }
+    let n = 64usize;
+    let options = ReconstructOptions {
+        resolution: n,
+        ..Default::default()
+    };
+    g.bench_function(format!("resolution_{n}"), |b| {
+        b.iter(|| reconstruct(&cpu, &prepared, &model, &options, &mut |_| {}).unwrap())
+    });
     g.finish();
 }
 
