@@ -65,9 +65,8 @@ pub fn run(args: &Args) -> Result<Status> {
     }
     output::check_writable(&args.output, &[&args.input], args.force)?;
     let conventions = args.compute.conventions()?;
-    let loaded = common::load(&args.input)?;
-    common::print_warnings(&args.input, &loaded);
-    let mut doc = loaded.document;
+    let document = common::load_document(&args.input)?;
+    let mut doc = document;
     let index = common::node_position(&args.input, &doc, args.node)?;
     let backend = args.compute.backend()?;
     let options = BakeOptions {

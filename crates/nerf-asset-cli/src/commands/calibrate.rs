@@ -50,9 +50,8 @@ pub fn run(args: &Args) -> Result<Status> {
     }
     // `--conventions` supplies the choices calibration cannot recover (view encoding, colour mode, bbox order).
     let base = args.compute.conventions()?;
-    let loaded = common::load(&args.file)?;
-    common::print_warnings(&args.file, &loaded);
-    let node = common::select_node(&args.file, &loaded.document, args.node)?;
+    let document = common::load_document(&args.file)?;
+    let node = common::select_node(&args.file, &document, args.node)?;
     let backend = args.compute.backend()?;
     let options = CalibrateOptions {
         samples: args.samples,

@@ -35,9 +35,8 @@ pub fn run(args: &Args) -> Result<Status> {
         anyhow::bail!("--samples: must be at least 1");
     }
     let conventions = args.compute.conventions()?;
-    let loaded = common::load(&args.file)?;
-    common::print_warnings(&args.file, &loaded);
-    let node = common::select_node(&args.file, &loaded.document, args.node)?;
+    let document = common::load_document(&args.file)?;
+    let node = common::select_node(&args.file, &document, args.node)?;
     let backend = args.compute.backend()?;
     let options = CheckOptions {
         samples: args.samples,

@@ -25,6 +25,14 @@ pub fn load(path: &Path) -> Result<Loaded> {
 }
 
 /// Prints the load's warnings on stderr, one line each.
+/// Loads `path`, prints its warnings on stderr and returns the document: the prelude every
+/// command that works on one asset shares.
+pub fn load_document(path: &Path) -> Result<Document> {
+    let loaded = load(path)?;
+    print_warnings(path, &loaded);
+    Ok(loaded.document)
+}
+
 pub fn print_warnings(path: &Path, loaded: &Loaded) {
     for p in loaded.report.warnings() {
         eprintln!("warning: {}: {p}", path.display());

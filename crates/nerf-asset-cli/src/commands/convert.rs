@@ -31,9 +31,8 @@ pub fn run(args: &Args) -> Result<Status> {
         );
     }
     output::check_writable(&args.output, &[&args.input], args.force)?;
-    let loaded = common::load(&args.input)?;
-    common::print_warnings(&args.input, &loaded);
-    loaded.document.write_path(&args.output)?;
+    let document = common::load_document(&args.input)?;
+    document.write_path(&args.output)?;
     let size = std::fs::metadata(&args.output)
         .map(|m| m.len())
         .unwrap_or(0);
@@ -41,12 +40,8 @@ pub fn run(args: &Args) -> Result<Status> {
         "wrote {} ({ext}, {}, {} node{}) in {}",
         args.output.display(),
         bytes(size),
-        loaded.document.nodes.len(),
-        if loaded.document.nodes.len() == 1 {
-            ""
-        } else {
-            "s"
-        },
+        document.nodes.len(),
+        if document.nodes.len() == 1 { "" } else { "s" },
         duration(start.elapsed())
     );
     Ok(Status::Success)

@@ -46,9 +46,8 @@ pub fn run(args: &Args) -> Result<Status> {
         Some(_) => Some(Up::Z),
         None => None,
     };
-    let loaded = common::load(&args.file)?;
-    common::print_warnings(&args.file, &loaded);
-    let doc = &loaded.document;
+    let document = common::load_document(&args.file)?;
+    let doc = &document;
     let index = common::node_position(&args.file, doc, args.node)?;
     let tri = mesh::stored_mesh(doc, index).with_context(|| {
         format!(

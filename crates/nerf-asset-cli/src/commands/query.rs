@@ -45,9 +45,8 @@ pub fn run(args: &Args) -> Result<Status> {
     }
     output::check_writable(&args.out, &inputs, args.force)?;
     let conventions = args.compute.conventions()?;
-    let loaded = common::load(&args.file)?;
-    common::print_warnings(&args.file, &loaded);
-    let node = common::select_node(&args.file, &loaded.document, args.node)?;
+    let document = common::load_document(&args.file)?;
+    let node = common::select_node(&args.file, &document, args.node)?;
     let model = Model::new(&node.asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
     let backend = args.compute.backend()?;

@@ -48,9 +48,8 @@ pub fn run(args: &Args) -> Result<Status> {
     }
     output::check_writable(&args.output, &[&args.file], args.force)?;
     let conventions = args.compute.conventions()?;
-    let loaded = common::load(&args.file)?;
-    common::print_warnings(&args.file, &loaded);
-    let mut doc = loaded.document;
+    let document = common::load_document(&args.file)?;
+    let mut doc = document;
     let index = common::node_position(&args.file, &doc, args.node)?;
     let backend = args.compute.backend()?;
     let options = ReconstructOptions {

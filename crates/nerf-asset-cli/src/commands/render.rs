@@ -219,9 +219,8 @@ pub fn run(args: &Args) -> Result<Status> {
         ensure_ffmpeg()?;
     }
 
-    let loaded = common::load(&args.file)?;
-    common::print_warnings(&args.file, &loaded);
-    let node = common::select_node(&args.file, &loaded.document, args.node)?;
+    let document = common::load_document(&args.file)?;
+    let node = common::select_node(&args.file, &document, args.node)?;
     let asset = &node.asset;
     let conventions = args.compute.conventions()?;
     let model = Model::new(asset, &conventions)
