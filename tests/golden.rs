@@ -202,14 +202,21 @@ fn two_spheres_colours_are_in_the_right_places_from_several_azimuths() {
 
 #[test]
 fn skips_on_and_off_agree_within_two_levels() {
-    // Only the sphere: on two-spheres the distance jump `t += s - m` (SEMANTICS.md section 9)
-    // shifts the sample phase against the brute-force march and speckles the discs by up to
-    // 5/255 with the synthetic scenes' sharp density; see the CPU issue notes.
-    {
-        let kind = AnalyticKind::Sphere;
+    // Distance skip alone on both scenes: the jump is in whole steps (core
+    // `ray::distance_jump`), so it keeps the brute-force sample positions even on these sharp
+    // surfaces. Both skips on the sphere. On two-spheres the occupancy skip legitimately drops
+    // the sub-tau shell (SEMANTICS.md section 9) along one grazing silhouette ray (3.9/255 at
+    // 128x128), so that scene is checked with the distance skip only.
+    let cases = [
+        (AnalyticKind::Sphere, true),
+        (AnalyticKind::Sphere, false),
+        (AnalyticKind::TwoSpheres, false),
+    ];
+    for (kind, occupancy) in cases {
         let (a, m) = asset(kind);
         let cam = camera(a, Some(20.0), Some(25.0));
         let mut o = RenderOptions::from_asset(a);
+        o.occupancy_skip = occupancy;
         let skip = Cpu::new().render(m, &cam, &o).unwrap();
         (o.distance_skip, o.occupancy_skip) = (false, false);
         let brute = Cpu::new().render(m, &cam, &o).unwrap();
@@ -220,13 +227,19 @@ fn skips_on_and_off_agree_within_two_levels() {
             .map(|(s, b)| (s - b).abs())
             .fold(0.0f32, f32::max);
         if worst > 2.0 / 255.0 {
-            let at = save(&format!("skips-{kind:?}"), &rgb(&skip), &rgb(&brute), 3);
+            let name = format!("skips-{kind:?}-occupancy-{occupancy}");
+            let at = save(&name, &rgb(&skip), &rgb(&brute), 3);
             panic!(
-                "{kind:?}: skips change a pixel by {} / 255, {at}",
+                "{kind:?} (occupancy skip {occupancy}): skips change a pixel by {} / 255, {at}",
                 worst * 255.0
             );
         }
-        assert!(skip.stats.samples_evaluated * 4 < brute.stats.samples_evaluated);
+        assert!(
+            skip.stats.samples_evaluated * 4 < brute.stats.samples_evaluated,
+            "{kind:?}: skipping saves too little ({} vs {} samples)",
+            skip.stats.samples_evaluated,
+            brute.stats.samples_evaluated
+        );
     }
 }
 

@@ -189,7 +189,7 @@ def render(a, W=64, H=64, skip=True):
             dv, _ = trilerp_q(a, a.distance, a.xshape, p)
             s = (a.distance_max * dv * dv).astype(f32)
             jump = s > m + dt
-            t[ids[jump]] = (t[ids[jump]] + (s[jump] - m)).astype(f32)
+            t[ids[jump]] = (t[ids[jump]] + (np.floor((s[jump] - m) / dt) * dt).astype(f32)).astype(f32)  # whole steps (SEMANTICS 9 as amended)
             todo &= ~jump
             _, qm = trilerp_q(a, a.density, a.dshape, p)
             occ = qm >= a.q_tau

@@ -35,11 +35,16 @@ pub fn sample_point(o: Vec3, d: Vec3, t: f32, dt: f32) -> Vec3 {
     o + (t + dt * 0.5) * d
 }
 
-/// Distance skip: the new `t` when the distance value `s` allows a jump
-/// (`s > m + dt` gives `t + (s - m)`), else `None`.
+/// Distance skip: the new `t` when the distance value `s` allows a jump, else `None`.
+///
+/// `s > m + dt` jumps by whole steps, `t + floor((s - m) / dt) * dt` (at least one), not by
+/// the `t + (s - m)` of SEMANTICS.md section 9 as published: a fractional jump moves the
+/// sample phase against the brute-force march, and on sharp surfaces that changed pixels by
+/// up to 5/255 between skip and `--no-skip`. Whole steps keep every sample on the no-skip
+/// lattice (up to f32 rounding of the sum) while skipping the same free space.
 #[inline]
 pub fn distance_jump(t: f32, s: f32, m: f32, dt: f32) -> Option<f32> {
-    (s > m + dt).then_some(t + (s - m))
+    (s > m + dt).then(|| t + ((s - m) / dt).floor() * dt)
 }
 
 /// Early termination threshold on transmittance (`Tr < 1/255` stops a ray).

@@ -509,7 +509,8 @@ fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
         if (dist_skip) {
             let s = distance_at(p);
             if (s > m + dt) {
-                let tn = t + (s - m);
+                // Whole steps keep the sample phase of the no-skip march (see core ray::distance_jump).
+                let tn = t + floor((s - m) / dt) * dt;
                 skip_dist++;
                 if (tn <= t) {
                     break;
