@@ -1,6 +1,6 @@
 //! Quick throughput probe for development on a shared machine: reports wall time and the
 //! process CPU time (from /proc/self/stat), so figures can be read per core even when
-//! other jobs compete for the cores. `cargo run --release -p nerf-asset-cpu --example throughput`.
+//! other jobs compete for the cores. `cargo run --release -p nerf-asset-cpu --example throughput -- [THREADS] [TABLE_SIZE] [--no-render]`.
 
 use std::time::Instant;
 
@@ -22,18 +22,27 @@ fn cpu_seconds() -> f64 {
     ticks / 100.0
 }
 
+/// Median over 5 rounds of `reps` calls (the host is noisy even when this VM is idle).
 fn measure(name: &str, n: usize, reps: usize, mut f: impl FnMut()) {
     f();
-    let (w0, c0) = (Instant::now(), cpu_seconds());
-    for _ in 0..reps {
-        f();
-    }
-    let (wall, cpu) = (w0.elapsed().as_secs_f64(), cpu_seconds() - c0);
-    let total = (n * reps) as f64;
+    let mut rounds: Vec<(f64, f64)> = (0..5)
+        .map(|_| {
+            let (w0, c0) = (Instant::now(), cpu_seconds());
+            for _ in 0..reps {
+                f();
+            }
+            let total = (n * reps) as f64;
+            (
+                total / w0.elapsed().as_secs_f64() / 1e6,
+                total / (cpu_seconds() - c0).max(0.01) / 1e6,
+            )
+        })
+        .collect();
+    rounds.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (wall, cpu) = rounds[2];
     println!(
-        "{name:<22} wall {:>7.2} M/s   per cpu-second {:>7.2} M/s",
-        total / wall / 1e6,
-        total / cpu / 1e6
+        "{name:<22} wall {wall:>7.2} M/s   per cpu-second {cpu:>7.2} M/s   (median of 5; min {:.2}, max {:.2})",
+        rounds[0].0, rounds[4].0
     );
 }
 
@@ -92,6 +101,9 @@ fn main() {
         drop(cpu.query(&m, &coh, Some(&dirs)).unwrap())
     });
 
+    if std::env::args().any(|a| a == "--no-render") {
+        return;
+    }
     let mut shapes = Shapes::full();
     shapes.density_shape = [128, 128, 128];
     shapes.distance_shape = [64, 64, 64];

@@ -75,21 +75,6 @@ fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
     }
 }
 
-/// `a * b + c` per component, fused when compiled for FMA.
-#[inline(always)]
-fn madd4<const FMA: bool>(a: glam::Vec4, b: glam::Vec4, c: glam::Vec4) -> glam::Vec4 {
-    if FMA {
-        glam::Vec4::new(
-            a.x.mul_add(b.x, c.x),
-            a.y.mul_add(b.y, c.y),
-            a.z.mul_add(b.z, c.z),
-            a.w.mul_add(b.w, c.w),
-        )
-    } else {
-        a * b + c
-    }
-}
-
 /// Table indices of the 8 corners of the cell with base vertex `c` (corner bit 0 = x, 1 = y,
 /// 2 = z). Equal to `reference::vertex_index(corner_vertex(c, b))` (tested), with the hash
 /// products of each axis computed once.
@@ -173,13 +158,8 @@ pub(crate) fn encode_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
         if f == 4 {
             // Four features are one SSE vector: 8 vector multiply-adds per lane and level.
             for s in 0..n {
-                let mut acc = glam::Vec4::ZERO;
-                for b in 0..8 {
-                    let i = idx[s][b] as usize * 4;
-                    let e = crate::simd::load4_f16::<FMA>(&table[i..i + 4]);
-                    acc = madd4::<FMA>(glam::Vec4::splat(wts[s][b]), e, acc);
-                }
-                for (k, a) in acc.to_array().iter().enumerate() {
+                let acc = crate::simd::blend4_f16::<FMA>(table, &idx[s], &wts[s]);
+                for (k, a) in acc.iter().enumerate() {
                     enc[(l * 4 + k) * LANES + s] = *a;
                 }
             }
@@ -250,7 +230,9 @@ fn mlp_generic<const FMA: bool>(
         let last = k + 1 == layers.len();
         let src: &[f32] = if k == 0 { input } else { h0 };
         let dst: &mut [f32] = if last { out } else { h1 };
-        if FMA {
+        let l = layer;
+        if crate::simd::layer64_fma::<FMA>(l.n_in, l.n_out, &l.w, &l.b, src, dst, !last) {
+        } else if FMA {
             layer_generic::<FMA, 64>(layer, src, dst, n.div_ceil(64), !last);
         } else {
             layer_generic::<FMA, 32>(layer, src, dst, n.div_ceil(32), !last);

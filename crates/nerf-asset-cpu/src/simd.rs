@@ -70,6 +70,106 @@ pub(crate) fn load4_f16<const F16C: bool>(e: &[f16]) -> glam::Vec4 {
     glam::Vec4::new(e[0].to_f32(), e[1].to_f32(), e[2].to_f32(), e[3].to_f32())
 }
 
+/// `sum_b w[b] * table[idx[b] * 4 .. +4]` over the 8 corners in corner order, starting from
+/// zero (the trilinear blend of one 4-feature level). With `FMA` (inlined only into the
+/// dispatcher's AVX2 + FMA + F16C function) one `vcvtph2ps` and one 4-wide FMA per corner;
+/// otherwise `half` and separate multiply and add. Both round each step like `mul_add` /
+/// `mul + add` per component, in the same order as the scalar reference.
+#[inline(always)]
+pub(crate) fn blend4_f16<const FMA: bool>(table: &[f16], idx: &[u32; 8], w: &[f32; 8]) -> [f32; 4] {
+    #[cfg(target_arch = "x86_64")]
+    if FMA {
+        use std::arch::x86_64::{
+            _mm_cvtph_ps, _mm_fmadd_ps, _mm_loadl_epi64, _mm_set1_ps, _mm_setzero_ps, _mm_storeu_ps,
+        };
+        // SAFETY: `FMA` is true only inside a function compiled with FMA + F16C and called
+        // after `fma_available`; each load reads the 8 bytes of a bounds-checked 4-value slice.
+        unsafe {
+            let mut acc = _mm_setzero_ps();
+            for b in 0..8 {
+                let i = idx[b] as usize * 4;
+                let e = &table[i..i + 4];
+                let h = _mm_loadl_epi64(e.as_ptr().cast());
+                acc = _mm_fmadd_ps(_mm_set1_ps(w[b]), _mm_cvtph_ps(h), acc);
+            }
+            let mut out = [0.0f32; 4];
+            _mm_storeu_ps(out.as_mut_ptr(), acc);
+            return out;
+        }
+    }
+    let mut acc = [0.0f32; 4];
+    for b in 0..8 {
+        let i = idx[b] as usize * 4;
+        let e = load4_f16::<false>(&table[i..i + 4]).to_array();
+        for k in 0..4 {
+            acc[k] = if FMA {
+                w[b].mul_add(e[k], acc[k])
+            } else {
+                w[b] * e[k] + acc[k]
+            };
+        }
+    }
+    acc
+}
+
+/// One dense layer over all [`LANES`](crate::batch::LANES) = 64 lanes of SoA rows with FMA:
+/// `out[o][s] = act(b[o] + sum_i w[i * n_out + o] * input[i][s])`, accumulated in input order
+/// (bit-identical to `mul_add` per lane). Eight 8-wide accumulators live in registers for a
+/// whole output row; the generic loop spilled them to the stack every step.
+/// `FMA` must be true only when inlined into the dispatcher's AVX2 + FMA function.
+#[inline(always)]
+pub(crate) fn layer64_fma<const FMA: bool>(
+    n_in: usize,
+    n_out: usize,
+    w: &[f32],
+    b: &[f32],
+    input: &[f32],
+    out: &mut [f32],
+    relu: bool,
+) -> bool {
+    const L: usize = crate::batch::LANES;
+    #[cfg(target_arch = "x86_64")]
+    if FMA && L == 64 {
+        use std::arch::x86_64::{
+            __m256, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_set1_ps,
+            _mm256_setzero_ps, _mm256_storeu_ps,
+        };
+        assert!(
+            input.len() >= n_in * L
+                && out.len() >= n_out * L
+                && w.len() >= n_in * n_out
+                && b.len() >= n_out
+        );
+        // SAFETY: the assert bounds every offset below; AVX2 + FMA are present because `FMA`
+        // is set only inside the dispatcher's target-feature function.
+        unsafe {
+            for o in 0..n_out {
+                let mut acc: [__m256; 8] = [_mm256_set1_ps(*b.get_unchecked(o)); 8];
+                for i in 0..n_in {
+                    let wv = _mm256_set1_ps(*w.get_unchecked(i * n_out + o));
+                    let x = input.as_ptr().add(i * L);
+                    for (k, a) in acc.iter_mut().enumerate() {
+                        *a = _mm256_fmadd_ps(wv, _mm256_loadu_ps(x.add(8 * k)), *a);
+                    }
+                }
+                let dst = out.as_mut_ptr().add(o * L);
+                for (k, a) in acc.iter().enumerate() {
+                    // `max(x, 0)` returns 0 for NaN, as `f32::max` does.
+                    let v = if relu {
+                        _mm256_max_ps(*a, _mm256_setzero_ps())
+                    } else {
+                        *a
+                    };
+                    _mm256_storeu_ps(dst.add(8 * k), v);
+                }
+            }
+        }
+        return true;
+    }
+    let _ = (n_in, n_out, w, b, input, out, relu);
+    false
+}
+
 /// Defines `pub(crate) fn $name(fma: bool, args..)` calling `$generic::<true>` compiled with
 /// AVX2 + FMA when `fma` is set (the caller obtained it from [`fma_available`]), else
 /// `$generic::<false>`.

@@ -91,24 +91,33 @@ fn store_rows(buf: &[f32], rows: std::ops::Range<usize>, n: usize, out: &mut [f3
     }
 }
 
-/// Fills `batch.z` lanes `0..n` with activated features `feat(lane, f)` then `enc(d)`.
+/// Fills `batch.z` lanes `0..n` with activated features `feat(lane, f)` then the encoding of
+/// direction `dir(lane)`. A direction equal to the previous lane's reuses its encoding
+/// (`scratch`): the sines and cosines dominate the vdep stage otherwise, and the samples of
+/// one ray share their direction.
 #[inline]
 pub(crate) fn load_vdep_input(
     m: &CpuModel,
     batch: &mut Batch,
     n: usize,
     feat: impl Fn(usize, usize) -> f32,
-    dir_enc: impl Fn(usize, &mut [f32]),
+    dir: impl Fn(usize) -> Vec3,
     scratch: &mut [f32],
 ) {
     let c = &m.core;
     let nf = c.n_spatial_features;
     let act = c.conventions.feature_activation;
+    let mut last: Option<[u32; 3]> = None;
     for lane in 0..n {
         for f in 0..nf {
             batch.z[f * LANES + lane] = activate_feature(act, feat(lane, f));
         }
-        dir_enc(lane, scratch);
+        let d = dir(lane);
+        let bits = d.to_array().map(f32::to_bits);
+        if last != Some(bits) {
+            encode_dir(m, d, scratch);
+            last = Some(bits);
+        }
         for (j, e) in scratch.iter().enumerate() {
             batch.z[(nf + j) * LANES + lane] = *e;
         }
@@ -209,7 +218,7 @@ pub(crate) fn view(
             batch,
             d.len(),
             |lane, k| f[lane * nf + k],
-            |lane, out| encode_dir(m, d[lane], out),
+            |lane| d[lane],
             &mut scratch,
         );
         batch.dir_scratch = scratch;
@@ -304,53 +313,104 @@ pub(crate) fn query(
                 d.len()
             )));
         }
+        check_dirs(d)?;
     }
+    check_points(pts, "point")?;
     let c = &m.core;
-    let so = c.spatial_outputs();
-    let nf = c.n_spatial_features;
-    let spatial_raw = spatial(m, pts, fma)?;
-    let act = c.conventions.feature_activation;
-    let sigma = (0..pts.len())
-        .map(|i| density_from_raw(spatial_raw[i * so]))
-        .collect();
-    let diffuse: Vec<[f32; 3]> = (0..pts.len())
-        .map(|i| [1, 2, 3].map(|j| sigmoid(spatial_raw[i * so + j])))
-        .collect();
-    let raw_features: Vec<f32> = (0..pts.len())
-        .flat_map(|i| spatial_raw[i * so + 4..i * so + 4 + nf].iter().copied())
-        .collect();
-    let features = raw_features
-        .iter()
-        .map(|&f| activate_feature(act, f))
-        .collect();
-    let vo = c.vdep_outputs();
-    let (vdep, color) = match dirs {
-        None => (Vec::new(), Vec::new()),
-        Some(d) => {
-            let v = view(m, &raw_features, d, fma)?;
-            let color = (0..pts.len())
-                .map(|i| {
-                    sample_color(
-                        c.conventions.color_mode,
-                        c.split_diffuse_vdep,
-                        [1, 2, 3].map(|j| spatial_raw[i * so + j]),
-                        [0, 1, 2].map(|j| v[i * vo + j]),
-                    )
-                })
-                .collect();
-            (v, color)
-        }
-    };
-    Ok(QueryOutput {
-        len: pts.len(),
-        spatial: spatial_raw,
+    let (n, so, nf) = (pts.len(), c.spatial_outputs(), c.n_spatial_features);
+    let vo = if dirs.is_some() { c.vdep_outputs() } else { 0 };
+    let mut q = QueryOutput {
+        len: n,
+        spatial: vec![0.0; n * so],
         spatial_stride: so,
-        sigma,
-        diffuse,
-        features,
+        sigma: vec![0.0; n],
+        diffuse: vec![[0.0; 3]; n],
+        features: vec![0.0; n * nf],
         feature_stride: nf,
-        vdep,
-        vdep_stride: vo,
-        color,
-    })
+        vdep: vec![0.0; n * vo],
+        vdep_stride: c.vdep_outputs(),
+        color: vec![[0.0; 3]; if dirs.is_some() { n } else { 0 }],
+    };
+    if n == 0 || so == 0 {
+        return Ok(q);
+    }
+    // One parallel pass per chunk does every stage, so nothing runs serially after the MLPs.
+    // Empty outputs (no directions, no features) still need one chunk per point chunk for
+    // the zip, hence the `max(1)` strides over a one-element dummy.
+    let chunks = n.div_ceil(CHUNK);
+    let mut dummy = vec![0.0f32; chunks];
+    let mut dummy3 = vec![[0.0f32; 3]; chunks];
+    let (vdep, vstride) = if vo > 0 {
+        (&mut q.vdep[..], CHUNK * vo)
+    } else {
+        (&mut dummy[..], 1)
+    };
+    let (color, cstride) = if dirs.is_some() {
+        (&mut q.color[..], CHUNK)
+    } else {
+        (&mut dummy3[..], 1)
+    };
+    let mut fdummy = vec![0.0f32; chunks];
+    let (features, fstride) = if nf > 0 {
+        (&mut q.features[..], CHUNK * nf)
+    } else {
+        (&mut fdummy[..], 1)
+    };
+    let act = c.conventions.feature_activation;
+    q.spatial
+        .par_chunks_mut(CHUNK * so)
+        .zip(q.sigma.par_chunks_mut(CHUNK))
+        .zip(q.diffuse.par_chunks_mut(CHUNK))
+        .zip(features.par_chunks_mut(fstride))
+        .zip(vdep.par_chunks_mut(vstride))
+        .zip(color.par_chunks_mut(cstride))
+        .enumerate()
+        .for_each_init(
+            || Batch::new(m),
+            |batch, (ci, (((((sp, sig), dif), feat), vd), col))| {
+                let first = ci * CHUNK;
+                let p = &pts[first..(first + CHUNK).min(n)];
+                for (si, p) in p.chunks(LANES).enumerate() {
+                    let (b0, nl) = (si * LANES, p.len());
+                    load_points(m, batch, p);
+                    simd::encode(fma, m, batch);
+                    simd::spatial(fma, m, batch);
+                    store_rows(&batch.s, 0..so, nl, &mut sp[b0 * so..(b0 + nl) * so]);
+                    for lane in 0..nl {
+                        let s = |row: usize| Batch::at(&batch.s, row, lane);
+                        sig[b0 + lane] = density_from_raw(s(0));
+                        dif[b0 + lane] = [1, 2, 3].map(|j| sigmoid(s(j)));
+                        for k in 0..nf {
+                            feat[(b0 + lane) * nf + k] = activate_feature(act, s(4 + k));
+                        }
+                    }
+                    let Some(d) = dirs else { continue };
+                    let d = &d[first + b0..first + b0 + nl];
+                    let mut scratch = std::mem::take(&mut batch.dir_scratch);
+                    // `load_vdep_input` activates the raw features itself.
+                    let sbuf = std::mem::take(&mut batch.s);
+                    load_vdep_input(
+                        m,
+                        batch,
+                        nl,
+                        |lane, k| Batch::at(&sbuf, 4 + k, lane),
+                        |lane| d[lane],
+                        &mut scratch,
+                    );
+                    batch.s = sbuf;
+                    batch.dir_scratch = scratch;
+                    simd::vdep(fma, m, batch);
+                    store_rows(&batch.v, 0..vo, nl, &mut vd[b0 * vo..(b0 + nl) * vo]);
+                    for lane in 0..nl {
+                        col[b0 + lane] = sample_color(
+                            c.conventions.color_mode,
+                            c.split_diffuse_vdep,
+                            [1, 2, 3].map(|j| Batch::at(&batch.s, j, lane)),
+                            [0, 1, 2].map(|j| Batch::at(&batch.v, j, lane)),
+                        );
+                    }
+                }
+            },
+        );
+    Ok(q)
 }
