@@ -8,22 +8,10 @@ use nerf_asset_wgpu::Wgpu;
 
 /// (adapter-name substring, driver substring, test-name substring, why).
 pub const KNOWN_PROBLEMS: &[(&str, &str, &str, &str)] = &[
-    // Mesa llvmpipe/lavapipe (seen with 22.3.6, LLVM 15) caps the loop iterations of one
-    // invocation (gallivm's loop limiter, ~32k here, shared by nested loops): a ray that
-    // evaluates a few hundred MLP samples silently stops marching. Renders with the skips on
-    // over solid assets stay under it (and pass); brute-force and foggy random renders do not.
-    (
-        "llvmpipe",
-        "",
-        "differential::render",
-        "llvmpipe loop-iteration limit truncates long rays",
-    ),
-    (
-        "llvmpipe",
-        "",
-        "wgpu::solid_sphere_skips_agree",
-        "llvmpipe loop-iteration limit truncates the brute-force render",
-    ),
+    // None at present. Mesa llvmpipe/lavapipe caps the loop back-edges of one invocation at
+    // 65535 (gallivm's loop limiter, all loops together); the renderer is a wavefront whose
+    // rounds stay under it (nerf-asset-wgpu render.rs), so long rays no longer stop early.
+    // Example entry: ("llvmpipe", "Mesa 22.3", "differential::render", "why"),
 ];
 
 static GPU: OnceLock<Result<Wgpu, String>> = OnceLock::new();

@@ -15,7 +15,6 @@ pub const WORKGROUP: u32 = 64;
 /// What came back from one launch.
 pub struct Launch {
     pub output: Vec<u32>,
-    pub stats: Vec<u32>,
     /// Compute-pass time from timestamp queries, when the adapter supports them.
     pub gpu_ns: Option<f64>,
 }
@@ -27,7 +26,7 @@ pub fn grid(count: u32, max_dim: u32) -> (u32, u32) {
     (x, groups.div_ceil(x))
 }
 
-fn storage(
+pub fn storage(
     device: &wgpu::Device,
     label: &str,
     words: usize,
@@ -41,7 +40,7 @@ fn storage(
     })
 }
 
-fn read_back(
+pub fn read_back(
     gpu: &crate::context::Gpu,
     buf: &wgpu::Buffer,
     what: &str,
@@ -79,29 +78,23 @@ fn read_back(
     Ok(out)
 }
 
-/// Runs `stage` over `job.count` items with `input` words; returns `out_words` output words
-/// and, for the renderer, `5` stats words per workgroup.
+/// Runs the probe `stage` over `job.count` items with `input` words; returns `out_words`
+/// output words.
 pub fn launch(
     m: &WgpuModel,
     stage: Stage,
     job: JobParams,
     input: &[f32],
     out_words: usize,
-    with_stats: bool,
 ) -> Result<Launch, BackendError> {
     let shared = &m.shared;
     let gpu = &shared.gpu;
     let device = &gpu.device;
     let pipeline = m.kernels.pipeline(gpu, &shared.layouts, stage)?;
     let (gx, gy) = grid(job.count, gpu.limits.max_compute_workgroups_per_dimension);
-    let stats_words = if with_stats {
-        5 * (gx * gy) as usize
-    } else {
-        1
-    };
     let what = stage.entry();
     let limit = gpu.limits.max_storage_buffer_binding_size;
-    for words in [out_words, input.len(), stats_words] {
+    for words in [out_words, input.len()] {
         if (words as u64) * 4 > limit {
             return Err(BackendError::DeviceLimit {
                 limit: "max_storage_buffer_binding_size",
@@ -131,8 +124,6 @@ pub fn launch(
         let dst = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
         let out_buf = storage(device, "output", out_words, src);
         let out_read = storage(device, "output readback", out_words, dst);
-        let stats_buf = storage(device, "stats", stats_words, src);
-        let stats_read = storage(device, "stats readback", stats_words, dst);
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("job"),
             layout: &shared.layouts.job,
@@ -148,10 +139,6 @@ pub fn launch(
                 wgpu::BindGroupEntry {
                     binding: 2,
                     resource: out_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: stats_buf.as_entire_binding(),
                 },
             ],
         });
@@ -190,37 +177,27 @@ pub fn launch(
             pass.dispatch_workgroups(gx, gy, 1);
         }
         enc.copy_buffer_to_buffer(&out_buf, 0, &out_read, 0, None);
-        if with_stats {
-            enc.copy_buffer_to_buffer(&stats_buf, 0, &stats_read, 0, None);
-        }
         if let Some((set, resolve, read)) = &queries {
             enc.resolve_query_set(set, 0..2, resolve, 0);
             enc.copy_buffer_to_buffer(resolve, 0, read, 0, None);
         }
         gpu.queue.submit([enc.finish()]);
-        (out_read, stats_read, queries.map(|(_, _, r)| r))
+        (out_read, queries.map(|(_, _, r)| r))
     })?;
-    let (out_read, stats_read, ts_read) = res;
+    let (out_read, ts_read) = res;
     let mut output = read_back(gpu, &out_read, what)?;
     output.truncate(out_words);
-    let stats = if with_stats {
-        read_back(gpu, &stats_read, what)?
-    } else {
-        Vec::new()
-    };
     let gpu_ns = match ts_read {
-        Some(r) => {
-            let w = read_back(gpu, &r, what)?;
-            let t0 = w[0] as u64 | (w[1] as u64) << 32;
-            let t1 = w[2] as u64 | (w[3] as u64) << 32;
-            let period = gpu.queue.get_timestamp_period() as f64;
-            (t1 > t0).then(|| (t1 - t0) as f64 * period)
-        }
+        Some(r) => pass_ns(gpu, &read_back(gpu, &r, what)?),
         None => None,
     };
-    Ok(Launch {
-        output,
-        stats,
-        gpu_ns,
-    })
+    Ok(Launch { output, gpu_ns })
+}
+
+/// Nanoseconds between the two u64 timestamps at the start of `w` (None if not increasing).
+pub fn pass_ns(gpu: &crate::context::Gpu, w: &[u32]) -> Option<f64> {
+    let t0 = w[0] as u64 | (w[1] as u64) << 32;
+    let t1 = w[2] as u64 | (w[3] as u64) << 32;
+    let period = gpu.queue.get_timestamp_period() as f64;
+    (t1 > t0).then(|| (t1 - t0) as f64 * period)
 }

@@ -17,12 +17,16 @@
 //!   ([`pipelines::WIDTH_BUCKETS`]), compiled once per backend instance and bucket.
 //! - Large batches and images are split into launches that fit the buffer limits, and each
 //!   launch uses a 2D workgroup grid (65535 per dimension).
+//! - The renderer is a wavefront (`render.rs`): ray state lives in a storage buffer and each
+//!   dispatch advances every live ray by a bounded amount of work, so no invocation hits a
+//!   driver's per-invocation loop limit (Mesa llvmpipe: 65535 loop back-edges). The split
+//!   never changes a ray's result.
 
 pub mod context;
 mod dispatch;
 pub mod layout;
 pub mod pipelines;
-mod render;
+pub mod render;
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -36,7 +40,7 @@ pub use context::{adapters, AdapterSummary, WgpuOptions};
 use dispatch::launch;
 use layout::{JobParams, ModelParams};
 use pipelines::{Kernels, Layouts, Stage};
-pub use render::RenderTiming;
+pub use render::{RenderTiming, WaveCosts};
 
 /// Items per launch for the stage probes (bounded further by the buffer limits).
 const MAX_BATCH: usize = 1 << 20;
@@ -71,6 +75,8 @@ pub struct WgpuModel {
     vdep_out: usize,
     n_feat: usize,
     width: u32,
+    /// The renderer's work bounds for this model's shapes.
+    costs: render::WaveCosts,
     /// Keeps the model buffers alive as long as the bind group.
     _buffers: Vec<wgpu::Buffer>,
 }
@@ -191,14 +197,7 @@ fn point_stage(
             level,
             ..Default::default()
         };
-        let r = launch(
-            m,
-            stage,
-            job,
-            &flat_points(chunk),
-            chunk.len() * stride,
-            false,
-        )?;
+        let r = launch(m, stage, job, &flat_points(chunk), chunk.len() * stride)?;
         out.extend_from_slice(&r.output);
         if let Some(ns) = r.gpu_ns {
             *gpu_ns.get_or_insert(0.0) += ns;
@@ -316,6 +315,7 @@ impl Backend for Wgpu {
             vdep_out: model.vdep_outputs(),
             n_feat: model.n_spatial_features,
             width: bucket,
+            costs: render::WaveCosts::new(model),
             _buffers: buffers,
         })
     }
@@ -381,14 +381,7 @@ impl Backend for Wgpu {
                 aux,
                 ..Default::default()
             };
-            let r = launch(
-                m,
-                Stage::View,
-                job,
-                &input,
-                dchunk.len() * m.vdep_out,
-                false,
-            )?;
+            let r = launch(m, Stage::View, job, &input, dchunk.len() * m.vdep_out)?;
             out.extend(r.output.into_iter().map(f32::from_bits));
         }
         Ok(out)
@@ -415,7 +408,7 @@ impl Backend for Wgpu {
                 shape: [shape[0] as u32, shape[1] as u32, shape[2] as u32, 0],
                 ..Default::default()
             };
-            let r = launch(m, Stage::DensityNodes, job, &[], count, false)?;
+            let r = launch(m, Stage::DensityNodes, job, &[], count)?;
             out.extend(r.output.into_iter().map(f32::from_bits));
             offset += count;
         }

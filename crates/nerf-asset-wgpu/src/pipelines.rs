@@ -23,7 +23,11 @@ pub enum Stage {
     View,
     DensityNodes,
     Occupancy,
-    Render,
+    /// The wavefront renderer's kernels (the `wave` pipeline layout).
+    RayInit,
+    RayMarch,
+    RayFinish,
+    Resolve,
 }
 
 impl Stage {
@@ -35,8 +39,19 @@ impl Stage {
             Stage::View => "view",
             Stage::DensityNodes => "density_nodes",
             Stage::Occupancy => "occupancy",
-            Stage::Render => "render",
+            Stage::RayInit => "ray_init",
+            Stage::RayMarch => "ray_march",
+            Stage::RayFinish => "ray_finish",
+            Stage::Resolve => "resolve",
         }
+    }
+
+    /// Whether the stage binds the renderer's job group (`Layouts::wave`).
+    pub fn is_render(self) -> bool {
+        matches!(
+            self,
+            Stage::RayInit | Stage::RayMarch | Stage::RayFinish | Stage::Resolve
+        )
     }
 }
 
@@ -45,11 +60,15 @@ pub fn bucket_for(width: usize) -> Option<u32> {
     WIDTH_BUCKETS.iter().copied().find(|&b| width <= b as usize)
 }
 
-/// Bind group layouts shared by every entry point: group 0 = model, group 1 = job.
+/// Bind group layouts: group 0 = model for every entry point; group 1 = the probe job
+/// (uniform, input, output) or the render job (uniform, pixels, rays, counters). Together at
+/// most 8 storage buffers per stage, the WebGPU default.
 pub struct Layouts {
     pub model: wgpu::BindGroupLayout,
     pub job: wgpu::BindGroupLayout,
     pub pipeline: wgpu::PipelineLayout,
+    pub wave: wgpu::BindGroupLayout,
+    pub wave_pipeline: wgpu::PipelineLayout,
 }
 
 fn entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
@@ -83,17 +102,28 @@ impl Layouts {
         });
         let job = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("nerf job"),
-            entries: &[entry(0, uni), entry(1, ro), entry(2, rw), entry(3, rw)],
+            entries: &[entry(0, uni), entry(1, ro), entry(2, rw)],
         });
         let pipeline = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("nerf"),
             bind_group_layouts: &[Some(&model), Some(&job)],
             immediate_size: 0,
         });
+        let wave = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("nerf render job"),
+            entries: &[entry(0, uni), entry(2, rw), entry(4, rw), entry(5, rw)],
+        });
+        let wave_pipeline = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("nerf render"),
+            bind_group_layouts: &[Some(&model), Some(&wave)],
+            immediate_size: 0,
+        });
         Layouts {
             model,
             job,
             pipeline,
+            wave,
+            wave_pipeline,
         }
     }
 }
@@ -137,7 +167,11 @@ impl Kernels {
             gpu.device
                 .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                     label: Some(stage.entry()),
-                    layout: Some(&layouts.pipeline),
+                    layout: Some(if stage.is_render() {
+                        &layouts.wave_pipeline
+                    } else {
+                        &layouts.pipeline
+                    }),
                     module: &self.module,
                     entry_point: Some(stage.entry()),
                     compilation_options: Default::default(),

@@ -214,3 +214,56 @@ fn mlp_and_render_run() {
     let nodes = gpu.density_nodes(&gm, [3, 4, 5]).unwrap();
     assert_eq!(nodes.len(), 60);
 }
+
+#[test]
+fn render_does_not_depend_on_how_the_wavefront_splits_the_work() {
+    // One slot per round (budget 0) against the adapter's budget: bit-identical pixels, depth
+    // and counters, with and without the skips, per-sample and deferred colour.
+    let Some(gpu) = backend() else { return };
+    let cam = nerf_asset_core::Camera::look_at(Vec3::new(2.0, -2.0, 1.5), Vec3::ZERO, 50.0, 9, 6);
+    for mode in [
+        nerf_asset_core::ColorMode::Additive,
+        nerf_asset_core::ColorMode::Deferred,
+    ] {
+        let conv = Conventions {
+            color_mode: mode,
+            ..Default::default()
+        };
+        let mut asset = tiny(64);
+        asset.optional.split_diffuse_vdep = Some(true);
+        let model = Model::new(&asset, &conv).unwrap();
+        let gm = gpu.prepare(&model).unwrap();
+        for skip in [true, false] {
+            let mut o = nerf_asset_core::RenderOptions::from_asset(&asset);
+            o.depth = true;
+            o.spp = 4;
+            o.distance_skip = skip;
+            o.occupancy_skip = skip;
+            let (a, ta) = crate::render::render(&gm, &cam, &o).unwrap();
+            let (b, tb) = crate::render::render_with_budget(&gm, &cam, &o, 0).unwrap();
+            assert!(tb.rounds > ta.rounds, "{ta:?} vs {tb:?}");
+            assert!(b.stats.samples_evaluated > 50, "{:?}", b.stats);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.rgba), bits(&b.rgba), "{mode:?} skip {skip}");
+            assert_eq!(
+                bits(a.depth.as_deref().unwrap()),
+                bits(b.depth.as_deref().unwrap())
+            );
+            assert_eq!(a.stats, b.stats);
+        }
+    }
+}
+
+#[test]
+fn wave_costs_bound_every_round_under_the_llvmpipe_limit() {
+    let model = Model::new(&tiny(64), &Conventions::default()).unwrap();
+    let c = crate::WaveCosts::new(&model);
+    let slots = c.slots(crate::render::CPU_ROUND_BUDGET);
+    let per_round = c.fixed as u64
+        + slots as u64
+            * (crate::render::STEPS_PER_SLOT as u64 * c.step as u64 + c.sample as u64 + 2);
+    assert!(slots > 1 && per_round <= crate::render::CPU_ROUND_BUDGET as u64);
+    // The diagonal in 1000 steps: at most 2016 march iterations per ray.
+    assert_eq!(c.max_iters, 2016);
+    assert!(c.max_rounds(slots) as u64 * slots as u64 >= c.max_iters as u64);
+}

@@ -47,8 +47,8 @@ struct Job {
     width: u32,
     height: u32,
     spp_side: u32,
-    aux: u32,            // view: offset of the directions in `input`
-    shape: vec4<u32>,    // density_nodes: grid shape
+    aux: u32,            // view: offset of the directions in `input`; render: words per ray
+    shape: vec4<u32>,    // density_nodes: grid shape; render: see the renderer section
     eye: vec4<f32>,      // w: tan(fov / 2)
     forward: vec4<f32>,
     right: vec4<f32>,
@@ -68,7 +68,6 @@ struct Job {
 @group(1) @binding(0) var<uniform> J: Job;
 @group(1) @binding(1) var<storage, read> input: array<f32>;
 @group(1) @binding(2) var<storage, read_write> output: array<u32>;
-@group(1) @binding(3) var<storage, read_write> stats: array<u32>;
 
 var<private> hbuf: array<f32, MAXW>;
 var<private> hout: array<f32, MAXW>;
@@ -416,17 +415,66 @@ fn occupancy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     output[i] = select(0u, 1u, occupied(point_at(i)));
 }
 
-// ---- renderer (SEMANTICS.md sections 9-11) ---------------------------------------------------
+// ---- renderer (SEMANTICS.md sections 9-11): a wavefront -------------------------------------
+//
+// One ray (pixel sub-sample) per invocation, its state in `rays`. `ray_init` sets rays up,
+// each `ray_march` dispatch advances every live ray by a bounded amount of work (J.shape.x
+// sample slots of at most J.shape.y march steps each), the host re-dispatches until no ray is
+// live, then `ray_finish` (deferred colour only) and `resolve` write the pixels. Bounding the
+// work per invocation keeps every invocation under Mesa llvmpipe's loop limiter (65535 loop
+// back-edges per invocation, all loops together), which otherwise silently cuts long rays
+// short. A ray's samples are taken in the same order with the same f32 operations however
+// the work is split, so the result is the per-ray definition exactly.
+//
+// Render jobs use the `wave` pipeline layout: J, output (pixels), rays, counters.
+// J.aux = words per ray; J.shape = (slots per round, steps per slot, stats offset, 0).
 
-struct RayResult {
-    color: vec3<f32>,    // premultiplied C
-    tr: f32,             // final transmittance
-    wt: f32,             // sum of w * (t + dt / 2), for the depth
-    wsum: f32,           // sum of w
-    steps: u32,
-    evaluated: u32,
-    skip_occ: u32,
-    skip_dist: u32,
+@group(1) @binding(4) var<storage, read_write> rays: array<u32>;
+// counters[r]: rays still live after march round r; from J.shape.z: 5 stats per resolve
+// workgroup (steps, evaluated, occupancy skips, distance skips, unused).
+@group(1) @binding(5) var<storage, read_write> counters: array<atomic<u32>>;
+
+// Ray state words (floats stored as their bits).
+const R_D: u32 = 0u;       // direction, 3 words
+const R_T: u32 = 3u;
+const R_T1: u32 = 4u;
+const R_TR: u32 = 5u;      // transmittance
+const R_WT: u32 = 6u;      // sum of w * (t + dt / 2), for the depth
+const R_WSUM: u32 = 7u;    // sum of w
+const R_C: u32 = 8u;       // premultiplied C, 3 words (deferred: Cd until ray_finish)
+const R_A: u32 = 11u;      // deferred A
+const R_DONE: u32 = 12u;
+const R_ROUNDS: u32 = 13u; // march rounds this ray took part in (= the global round index)
+const R_STEPS: u32 = 14u;
+const R_EVAL: u32 = 15u;
+const R_SOCC: u32 = 16u;
+const R_SDIST: u32 = 17u;
+const R_FS: u32 = 18u;     // deferred Fs, n_feat words (present only in deferred)
+
+fn rf(i: u32) -> f32 {
+    return bitcast<f32>(rays[i]);
+}
+
+fn wf(i: u32, v: f32) {
+    rays[i] = bitcast<u32>(v);
+}
+
+fn rv3(i: u32) -> vec3<f32> {
+    return vec3<f32>(rf(i), rf(i + 1u), rf(i + 2u));
+}
+
+fn wv3(i: u32, v: vec3<f32>) {
+    wf(i, v.x);
+    wf(i + 1u, v.y);
+    wf(i + 2u, v.z);
+}
+
+fn ray_count() -> u32 {
+    return J.count * J.spp_side * J.spp_side;
+}
+
+fn is_deferred() -> bool {
+    return P.split == 1u && P.color_mode == 2u;
 }
 
 // Unit direction through image position (fx, fy), as `Camera::ray_dir`.
@@ -439,18 +487,28 @@ fn ray_dir(fx: f32, fy: f32) -> vec3<f32> {
     return normalize(J.forward.xyz + x * J.right.xyz + y * J.up.xyz);
 }
 
-fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
-    var r: RayResult;
-    r.color = vec3<f32>(0.0);
-    r.tr = 1.0;
-    r.wt = 0.0;
-    r.wsum = 0.0;
-    r.steps = 0u;
-    r.evaluated = 0u;
-    r.skip_occ = 0u;
-    r.skip_dist = 0u;
+// Ray r of the tile: sub-sample r % spp (row-major strata) of tile pixel r / spp.
+@compute @workgroup_size(64)
+fn ray_init(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+            @builtin(local_invocation_id) lid: vec3<u32>) {
+    let r = item_index(wid, nwg, lid);
+    if (r >= ray_count()) {
+        return;
+    }
+    let n = J.spp_side;
+    let spp = n * n;
+    let pix = J.offset + r / spp;
+    let sub = r % spp;
+    let px = pix % J.width;
+    let py = pix / J.width;
+    let nn = f32(n);
+    let fx = f32(px) + (f32(sub % n) + 0.5) / nn;
+    let fy = f32(py) + (f32(sub / n) + 0.5) / nn;
+    let d = ray_dir(fx, fy);
+    let o = J.eye.xyz;
 
     // Slab test (SEMANTICS.md section 9.1).
+    var hit = true;
     var tn = -BIG;
     var tf = BIG;
     for (var a = 0u; a < 3u; a++) {
@@ -458,7 +516,7 @@ fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
         let hi = P.bbox_max[a];
         if (d[a] == 0.0) {
             if (o[a] < lo || o[a] > hi) {
-                return r;
+                hit = false;
             }
         } else {
             let ta = (lo - o[a]) / d[a];
@@ -468,64 +526,102 @@ fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
         }
     }
     let t0 = max(tn, 0.0);
-    let t1 = tf;
-    if (!(t0 < t1)) {
-        return r;
+    let base = r * J.aux;
+    wv3(base + R_D, d);
+    wf(base + R_T, select(0.0, t0, hit));
+    wf(base + R_T1, select(0.0, tf, hit));
+    wf(base + R_TR, 1.0);
+    wf(base + R_WT, 0.0);
+    wf(base + R_WSUM, 0.0);
+    wv3(base + R_C, vec3<f32>(0.0));
+    wf(base + R_A, 0.0);
+    rays[base + R_DONE] = select(1u, 0u, hit && t0 < tf);
+    for (var k = R_ROUNDS; k < J.aux; k++) {
+        rays[base + k] = 0u; // counters, and Fs = 0.0 (all-zero bits)
     }
+}
+
+// Advances ray r by at most J.shape.x samples, each after at most J.shape.y march steps.
+@compute @workgroup_size(64)
+fn ray_march(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+             @builtin(local_invocation_id) lid: vec3<u32>) {
+    let r = item_index(wid, nwg, lid);
+    if (r >= ray_count()) {
+        return;
+    }
+    let base = r * J.aux;
+    if (rays[base + R_DONE] != 0u) {
+        return;
+    }
+    let o = J.eye.xyz;
+    let d = rv3(base + R_D);
+    var t = rf(base + R_T);
+    let t1 = rf(base + R_T1);
+    var tr = rf(base + R_TR);
+    var wt = rf(base + R_WT);
+    var wsum = rf(base + R_WSUM);
+    var color = rv3(base + R_C);
+    var acc_a = rf(base + R_A);
+    var steps = rays[base + R_STEPS];
+    var evaluated = rays[base + R_EVAL];
+    var skip_occ = rays[base + R_SOCC];
+    var skip_dist = rays[base + R_SDIST];
 
     let dt = P.bbox_max.w;
     let m = P.scal.y;
     let dist_skip = (J.flags & 1u) != 0u;
     let occ_skip = (J.flags & 2u) != 0u;
-    let deferred = P.split == 1u && P.color_mode == 2u;
+    let deferred = is_deferred();
     let nf = P.n_feat;
-    var acc_a = 0.0;
-    var acc_cd = vec3<f32>(0.0);
-    if (deferred) {
-        for (var j = 0u; j < nf; j++) {
-            fsum[j] = 0.0;
-        }
-    }
-    if (P.split == 0u || P.color_mode != 2u) {
+    if (!deferred) {
         encode_dir(d);
     }
-    var tr = 1.0;
-    var color = vec3<f32>(0.0);
-    var wt = 0.0;
-    var wsum = 0.0;
-    var steps = 0u;
-    var evaluated = 0u;
-    var skip_occ = 0u;
-    var skip_dist = 0u;
-    var t = t0;
-    var guard = 0u;
-    // A step that no longer changes t in f32 ends the ray, as on the CPU; the guard is a last
-    // resort against a hung device.
-    while (t < t1 && guard < 4000000u) {
-        guard++;
-        steps++;
-        let tm = t + dt * 0.5;
-        let p = o + tm * d;
-        if (dist_skip) {
-            let s = distance_at(p);
-            if (s > m + dt) {
-                // Whole steps keep the sample phase of the no-skip march (see core ray::distance_jump).
-                let tn = t + floor((s - m) / dt) * dt;
-                skip_dist++;
-                if (tn <= t) {
-                    break;
-                }
-                t = tn;
-                continue;
-            }
-        }
-        if (occ_skip && !occupied(p)) {
-            let tn = t + dt;
-            skip_occ++;
-            if (tn <= t) {
+    var done = false;
+    for (var slot = 0u; slot < J.shape.x; slot++) {
+        // Advance through skipped space to the next sample point, as the CPU's `advance`. A
+        // step that no longer changes t in f32 ends the ray, as on the CPU.
+        var found = false;
+        var tm = 0.0;
+        var p = vec3<f32>(0.0);
+        for (var k = 0u; k < J.shape.y; k++) {
+            if (!(t < t1)) {
+                done = true;
                 break;
             }
-            t = tn;
+            steps++;
+            tm = t + dt * 0.5;
+            p = o + tm * d;
+            if (dist_skip) {
+                let s = distance_at(p);
+                if (s > m + dt) {
+                    // Whole steps keep the sample phase of the no-skip march (core ray::distance_jump).
+                    let tj = t + floor((s - m) / dt) * dt;
+                    skip_dist++;
+                    if (tj <= t) {
+                        done = true;
+                        break;
+                    }
+                    t = tj;
+                    continue;
+                }
+            }
+            if (occ_skip && !occupied(p)) {
+                let tj = t + dt;
+                skip_occ++;
+                if (tj <= t) {
+                    done = true;
+                    break;
+                }
+                t = tj;
+                continue;
+            }
+            found = true;
+            break;
+        }
+        if (done) {
+            break;
+        }
+        if (!found) {
             continue;
         }
         evaluated++;
@@ -542,9 +638,10 @@ fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
         }
         if (deferred) {
             acc_a += w;
-            acc_cd += w * vec3<f32>(sigmoid(s_rgb.x), sigmoid(s_rgb.y), sigmoid(s_rgb.z));
+            color += w * vec3<f32>(sigmoid(s_rgb.x), sigmoid(s_rgb.y), sigmoid(s_rgb.z));
+            let fs = base + R_FS;
             for (var j = 0u; j < nf; j++) {
-                fsum[j] += w * hbuf[j];
+                wf(fs + j, rf(fs + j) + w * hbuf[j]);
             }
         } else {
             append_dir();
@@ -568,35 +665,59 @@ fn march(o: vec3<f32>, d: vec3<f32>) -> RayResult {
         wsum += w;
         t += dt;
         if (tr < 1.0 / 255.0) {
+            done = true;
             break;
         }
     }
-    r.tr = tr;
-    r.color = color;
-    r.wt = wt;
-    r.wsum = wsum;
-    r.steps = steps;
-    r.evaluated = evaluated;
-    r.skip_occ = skip_occ;
-    r.skip_dist = skip_dist;
-    if (deferred && acc_a > 0.0) {
+    wf(base + R_T, t);
+    wf(base + R_TR, tr);
+    wf(base + R_WT, wt);
+    wf(base + R_WSUM, wsum);
+    wv3(base + R_C, color);
+    wf(base + R_A, acc_a);
+    rays[base + R_STEPS] = steps;
+    rays[base + R_EVAL] = evaluated;
+    rays[base + R_SOCC] = skip_occ;
+    rays[base + R_SDIST] = skip_dist;
+    let round = rays[base + R_ROUNDS];
+    rays[base + R_ROUNDS] = round + 1u;
+    if (done) {
+        rays[base + R_DONE] = 1u;
+    } else if (round < J.shape.z) {
+        atomicAdd(&counters[round], 1u);
+    }
+}
+
+// Deferred colour (SEMANTICS.md section 7): one vdep evaluation per ray with A > 0.
+@compute @workgroup_size(64)
+fn ray_finish(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+              @builtin(local_invocation_id) lid: vec3<u32>) {
+    let r = item_index(wid, nwg, lid);
+    if (r >= ray_count()) {
+        return;
+    }
+    let base = r * J.aux;
+    let acc_a = rf(base + R_A);
+    var c = vec3<f32>(0.0);
+    if (acc_a > 0.0) {
+        let nf = P.n_feat;
         for (var j = 0u; j < nf; j++) {
-            hbuf[j] = fsum[j] / acc_a;
+            hbuf[j] = rf(base + R_FS + j) / acc_a;
         }
-        encode_dir(d);
+        encode_dir(rv3(base + R_D));
         append_dir();
         vdep_mlp();
         let spec = vec3<f32>(sigmoid(hbuf[0]), sigmoid(hbuf[1]), sigmoid(hbuf[2]));
-        r.color = min(acc_cd + acc_a * spec, vec3<f32>(acc_a));
+        c = min(rv3(base + R_C) + acc_a * spec, vec3<f32>(acc_a));
     }
-    return r;
+    wv3(base + R_C, c);
 }
 
-// One pixel per invocation; output: rgba (4 per pixel) then depth (1 per pixel) of the tile;
-// stats: 5 counters per workgroup (steps, evaluated, occupancy skips, distance skips, unused).
+// One pixel per invocation: the mean of its sub-samples' final values. output: rgba (4 per
+// pixel) then depth (1 per pixel) of the tile; stats per workgroup into counters.
 @compute @workgroup_size(64)
-fn render(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
-          @builtin(local_invocation_id) lid: vec3<u32>) {
+fn resolve(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+           @builtin(local_invocation_id) lid: vec3<u32>) {
     if (lid.x == 0u) {
         for (var k = 0u; k < 5u; k++) {
             atomicStore(&wstats[k], 0u);
@@ -605,11 +726,7 @@ fn render(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     workgroupBarrier();
     let i = item_index(wid, nwg, lid);
     if (i < J.count) {
-        let pix = J.offset + i;
-        let px = pix % J.width;
-        let py = pix / J.width;
-        let n = J.spp_side;
-        let nn = f32(n);
+        let spp = J.spp_side * J.spp_side;
         var sum = vec4<f32>(0.0);
         var wt = 0.0;
         var wsum = 0.0;
@@ -617,25 +734,21 @@ fn render(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
         var evaluated = 0u;
         var skip_occ = 0u;
         var skip_dist = 0u;
-        for (var sy = 0u; sy < n; sy++) {
-            for (var sx = 0u; sx < n; sx++) {
-                let fx = f32(px) + (f32(sx) + 0.5) / nn;
-                let fy = f32(py) + (f32(sy) + 0.5) / nn;
-                let d = ray_dir(fx, fy);
-                let r = march(J.eye.xyz, d);
-                let toned = r.color * J.tone.xyz;
-                let rgb = clamp(toned + r.tr * J.background.xyz, vec3<f32>(0.0), vec3<f32>(1.0));
-                sum += vec4<f32>(rgb, 1.0 - r.tr);
-                wt += r.wt;
-                wsum += r.wsum;
-                steps += r.steps;
-                evaluated += r.evaluated;
-                skip_occ += r.skip_occ;
-                skip_dist += r.skip_dist;
-            }
+        for (var s = 0u; s < spp; s++) {
+            let base = (i * spp + s) * J.aux;
+            let tr = rf(base + R_TR);
+            let toned = rv3(base + R_C) * J.tone.xyz;
+            let rgb = clamp(toned + tr * J.background.xyz, vec3<f32>(0.0), vec3<f32>(1.0));
+            sum += vec4<f32>(rgb, 1.0 - tr);
+            wt += rf(base + R_WT);
+            wsum += rf(base + R_WSUM);
+            steps += rays[base + R_STEPS];
+            evaluated += rays[base + R_EVAL];
+            skip_occ += rays[base + R_SOCC];
+            skip_dist += rays[base + R_SDIST];
         }
-        // Mean of the sub-samples; depth weighted by all sub-samples' opacity weights.
-        let px4 = sum / f32(n * n);
+        // Depth weighted by all sub-samples' opacity weights.
+        let px4 = sum / f32(spp);
         output[4u * i] = bitcast<u32>(px4.x);
         output[4u * i + 1u] = bitcast<u32>(px4.y);
         output[4u * i + 2u] = bitcast<u32>(px4.z);
@@ -648,9 +761,9 @@ fn render(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     }
     workgroupBarrier();
     if (lid.x == 0u) {
-        let g = wid.y * nwg.x + wid.x;
+        let g = J.shape.z + 5u * (wid.y * nwg.x + wid.x);
         for (var k = 0u; k < 5u; k++) {
-            stats[5u * g + k] = atomicLoad(&wstats[k]);
+            atomicStore(&counters[g + k], atomicLoad(&wstats[k]));
         }
     }
 }
