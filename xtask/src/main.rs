@@ -1,11 +1,14 @@
 //! `cargo xtask`: project automation, thin, one module per task.
 //!
 //! - `gen-fixtures [--check] [--full]`: the committed fixtures under `fixtures/` (deterministic);
+//! - `compare [--fixtures DIR] [--out DIR] [--backend-a cpu --backend-b wgpu]`: the stage-by-stage
+//!   backend comparison, run through the CLI's `compare` command;
 //! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
 //! drives them.
 
+mod compare;
 mod gen_fixtures;
 mod test;
 
@@ -25,6 +28,8 @@ struct Cli {
 enum Task {
     /// Regenerate the committed fixtures under fixtures/ (deterministic).
     GenFixtures(gen_fixtures::Args),
+    /// Every fixture through two backends, stage by stage (exit 1 on any failure).
+    Compare(compare::Args),
     /// Everything CI runs: prerequisites, fixture check, workspace tests, backend comparison.
     Test(test::Args),
 }
@@ -41,6 +46,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::GenFixtures(a) => gen_fixtures::run(&a),
+        Task::Compare(a) => compare::run(&a),
         Task::Test(a) => test::run(&a),
     };
     match result {

@@ -9,6 +9,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 
+use crate::compare::Outcome;
+
 #[derive(clap::Args)]
 pub struct Args {
     /// Extra arguments passed to `cargo test` after `--workspace` (e.g. a test name filter).
@@ -101,6 +103,39 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             totals.passed, totals.failed, totals.ignored, totals.binaries
         ),
     });
+
+    // The differential report over the committed fixtures, on the binary the tests used.
+    println!("xtask test: cargo xtask compare");
+    let step = match crate::compare::tested_cli()
+        .and_then(|bin| crate::compare::compare(&bin, &crate::compare::Args::default()))
+    {
+        Ok(Outcome::Passed) => Step {
+            name: "compare",
+            ok: true,
+            note: "cpu vs wgpu agree on every fixture and stage (target/compare)".into(),
+        },
+        Ok(Outcome::Skipped(why)) => Step {
+            name: "compare",
+            ok: true,
+            note: format!("SKIPPED: {why}"),
+        },
+        Ok(Outcome::Failed) => Step {
+            name: "compare",
+            ok: false,
+            note: "stages outside SEMANTICS.md 14: see the table above and target/compare".into(),
+        },
+        Ok(Outcome::Error(why)) => Step {
+            name: "compare",
+            ok: false,
+            note: why,
+        },
+        Err(e) => Step {
+            name: "compare",
+            ok: false,
+            note: format!("{e:#}"),
+        },
+    };
+    steps.push(step);
 
     let failed = steps.iter().filter(|s| !s.ok).count();
     println!();

@@ -122,6 +122,15 @@ impl AnyBackend {
         with_backend!(self, b => b.name())
     }
 
+    /// The facade's runtime-dispatch backend (one `Backend` impl for library code that is
+    /// generic over the backend and need not be stamped out per backend).
+    pub fn into_facade(self) -> nerf_asset::AnyBackend {
+        match self {
+            AnyBackend::Cpu(b) => nerf_asset::AnyBackend::Cpu(b),
+            AnyBackend::Wgpu(b) => nerf_asset::AnyBackend::Wgpu(b),
+        }
+    }
+
     /// Prepares `model` for rendering.
     pub fn prepare(self, model: &Model) -> Result<Engine> {
         Ok(match self {

@@ -557,3 +557,207 @@ fn invalid_fixtures_fail_cleanly() {
         );
     }
 }
+
+/// Whether a wgpu adapter exists; without one the caller skips loudly, unless CI demands a
+/// GPU (`NERF_ASSET_REQUIRE_GPU=1`), where that is a failure.
+fn have_adapter(test: &str) -> bool {
+    let v = json(&run(["adapters", "--json"]));
+    let n = v["adapters"].as_array().map_or(0, |a| a.len());
+    if n == 0 {
+        assert!(
+            std::env::var("NERF_ASSET_REQUIRE_GPU").map_or(true, |v| v != "1"),
+            "NERF_ASSET_REQUIRE_GPU=1 but no wgpu adapter"
+        );
+        eprintln!("SKIPPED {test} on wgpu: NO GPU ADAPTER");
+    }
+    n > 0
+}
+
+fn bench_json(backend: &str) -> Value {
+    let f = fixture("valid/two-spheres.gltf");
+    let out = run([
+        "bench".as_ref(),
+        f.as_os_str(),
+        "--backend".as_ref(),
+        backend.as_ref(),
+        "--samples".as_ref(),
+        "512".as_ref(),
+        "--width".as_ref(),
+        "24".as_ref(),
+        "--height".as_ref(),
+        "16".as_ref(),
+        "--reps".as_ref(),
+        "2".as_ref(),
+        "--json".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("benchmarked") && out.stderr.contains("frames/s"),
+        "summary line missing: {}",
+        out.stderr
+    );
+    let v = json(&out);
+    let stages: Vec<&str> = v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        stages,
+        [
+            "encode",
+            "spatial",
+            "vdep",
+            "query",
+            "density probe",
+            "occupancy",
+            "render"
+        ]
+    );
+    for s in v["stages"].as_array().unwrap() {
+        assert!(s["per_s"].as_f64().unwrap() > 0.0, "{s}");
+        assert_eq!(s["runs_ms"].as_array().unwrap().len(), 2, "{s}");
+    }
+    let render = &v["stages"][6];
+    assert_eq!(render["items"], 24 * 16);
+    // 512 points: the density probe runs on the nearest cube, 8^3.
+    assert_eq!(v["stages"][4]["items"], 512);
+    assert!(v["render"]["samples_evaluated"].as_u64().unwrap() > 0);
+    v
+}
+
+#[test]
+fn bench_reports_every_stage_on_the_cpu() {
+    let v = bench_json("cpu");
+    assert!(v["backend"].as_str().unwrap().starts_with("cpu"), "{v}");
+    assert!(v["stages"][6]["gpu_ms"].is_null());
+
+    let f = fixture("valid/two-spheres.gltf");
+    let out = run([
+        "bench".as_ref(),
+        f.as_os_str(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+        "--samples".as_ref(),
+        "64".as_ref(),
+        "--width".as_ref(),
+        "8".as_ref(),
+        "--height".as_ref(),
+        "8".as_ref(),
+        "--reps".as_ref(),
+        "1".as_ref(),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    for needle in ["stage", "throughput", "density probe", "render", "rays/s"] {
+        assert!(out.stdout.contains(needle), "{needle}: {}", out.stdout);
+    }
+    let last = out.stdout.lines().last().unwrap();
+    assert!(
+        last.starts_with("benchmarked") && last.contains("8x8 frame"),
+        "{last}"
+    );
+}
+
+#[test]
+fn bench_on_wgpu_names_the_adapter_and_gpu_time() {
+    if !have_adapter("bench_on_wgpu_names_the_adapter_and_gpu_time") {
+        return;
+    }
+    let v = bench_json("wgpu");
+    assert!(v["backend"].as_str().unwrap().starts_with("wgpu"), "{v}");
+    // GPU time is reported exactly when the adapter has timestamp queries.
+    let ts = v["timestamps"].as_bool().unwrap();
+    assert_eq!(!v["stages"][6]["gpu_ms"].is_null(), ts, "{v}");
+}
+
+#[test]
+fn bench_bad_flags_exit_2() {
+    let f = fixture("valid/two-spheres.gltf");
+    for (flag, value, needle) in [
+        ("--samples", "0", "--samples"),
+        ("--spp", "2", "--spp"),
+        ("--reps", "0", "--reps"),
+        ("--backend", "tpu", "tpu"),
+        ("--bogus", "1", "see --help"),
+    ] {
+        let out = run([
+            "bench".as_ref(),
+            f.as_os_str(),
+            flag.as_ref(),
+            value.as_ref(),
+        ]);
+        assert_one_line_failure(&out, 2, needle);
+    }
+    let out = run(["bench", "no-such-file.gltf", "--backend", "cpu"]);
+    assert_one_line_failure(&out, 2, "no-such-file.gltf");
+}
+
+#[test]
+fn compare_cpu_with_itself_passes_and_writes_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("cmp");
+    let f = fixture("valid/no-optional.gltf");
+    let out = run([
+        "compare".as_ref(),
+        f.as_os_str(),
+        "--backend-a".as_ref(),
+        "cpu".as_ref(),
+        "--backend-b".as_ref(),
+        "cpu".as_ref(),
+        "--width".as_ref(),
+        "16".as_ref(),
+        "--height".as_ref(),
+        "12".as_ref(),
+        "--points".as_ref(),
+        "256".as_ref(),
+        "--out".as_ref(),
+        out_dir.as_os_str(),
+    ]);
+    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+    for stage in [
+        "hash_indices",
+        "encode",
+        "spatial",
+        "view",
+        "occupancy",
+        "density_nodes",
+        "baked_density",
+        "render",
+    ] {
+        assert!(out.stdout.contains(stage), "{stage}: {}", out.stdout);
+    }
+    assert!(!out.stdout.contains("FAIL"), "{}", out.stdout);
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
+            .unwrap();
+    let rows = report["results"].as_array().unwrap();
+    assert_eq!(rows.len(), 8);
+    // The same backend on both sides agrees exactly.
+    assert!(rows
+        .iter()
+        .all(|r| r["pass"] == true && r["max"].as_f64() == Some(0.0)));
+    for name in [
+        "no-optional-gltf-render-actual.png",
+        "no-optional-gltf-render-difference.png",
+        "no-optional-gltf-density-difference.png",
+    ] {
+        assert!(out_dir.join(name).is_file(), "{name} missing");
+    }
+}
+
+#[test]
+fn compare_bad_inputs_exit_2() {
+    let out = run(["compare", "no-such-dir", "--backend-b", "cpu"]);
+    assert_one_line_failure(&out, 2, "no-such-dir");
+    let f = fixture("valid/no-optional.gltf");
+    let out = run([
+        "compare".as_ref(),
+        f.as_os_str(),
+        "--width".as_ref(),
+        "0".as_ref(),
+    ]);
+    assert_one_line_failure(&out, 2, "--width");
+    let out = run(["compare"]);
+    assert_eq!(out.code, 2, "{}", out.stderr);
+}

@@ -4,18 +4,20 @@
 //! tolerance; a text table, a JSON report and actual/difference heatmap PNGs per fixture.
 //!
 //! Backend A is the reference (normally the CPU). Generic over [`Backend`], so any pair works;
-//! [`compare_dir`] drives [`nerf_asset::AnyBackend`]s over a fixtures folder.
+//! [`compare_files`] drives them over a list of files (the CLI's `nerf-asset compare`, which
+//! `cargo xtask compare` runs), [`compare_dir`] over a fixtures folder.
 
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
-use nerf_asset::{AnyBackend, Backend};
+use nerf_asset::Backend;
 use nerf_asset_core::{
     reference, resolve_orbit, Asset, Camera, CameraRequest, Conventions, GridMode, Model,
     RenderOptions,
 };
 use serde::Serialize;
 
+use crate::bake::quantize_density;
 use crate::images::{write_comparison, FloatImage};
 use crate::ToolsError;
 
@@ -64,12 +66,29 @@ pub struct StageResult {
 pub struct CompareReport {
     pub backend_a: String,
     pub backend_b: String,
+    pub options: ReportOptions,
     pub results: Vec<StageResult>,
+    /// Heatmap PNGs written (actual = B, expected = A, difference).
+    pub images: Vec<String>,
+}
+
+/// The sizes a report was made with.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReportOptions {
+    pub points: usize,
+    pub width: u32,
+    pub height: u32,
+    pub seed: u64,
 }
 
 impl CompareReport {
     pub fn passed(&self) -> bool {
-        self.results.iter().all(|r| r.pass)
+        !self.results.is_empty() && self.results.iter().all(|r| r.pass)
+    }
+
+    /// Rows that failed.
+    pub fn failures(&self) -> impl Iterator<Item = &StageResult> {
+        self.results.iter().filter(|r| !r.pass)
     }
 
     /// The fixed-width table printed on stdout.
@@ -192,11 +211,11 @@ fn hash_safe(m: &Model, p: Vec3) -> bool {
     })
 }
 
-/// Known driver problems (data, keyed by adapter name): render rows on these adapters are
-/// reported but do not fail the comparison.
+/// Known driver problems (data, keyed by adapter-name substring): named in the note of a
+/// failing render row so the reader knows where to look. They do not change the verdict.
 pub const KNOWN_RENDER_PROBLEMS: &[(&str, &str)] = &[(
     "llvmpipe",
-    "llvmpipe caps loop iterations per invocation (65535, shared by nested loops): long rays stop early",
+    "llvmpipe caps loop iterations per invocation (shared by nested loops): long rays stop early",
 )];
 
 /// Compares every stage of one asset on backends `a` (reference) and `b`.
@@ -207,8 +226,9 @@ pub fn compare_asset<A: Backend, B: Backend>(
     asset: &Asset,
     conventions: &Conventions,
     o: &CompareOptions,
-) -> Result<Vec<StageResult>, ToolsError> {
+) -> Result<(Vec<StageResult>, Vec<String>), ToolsError> {
     let m = Model::new(asset, conventions)?;
+    let mut files = Vec::new();
     let (ma, mb) = (a.prepare(&m)?, b.prepare(&m)?);
     let pts = seeded_points(o.seed, o.points, m.bbox_min, m.bbox_max);
     let mut out = Vec::new();
@@ -276,23 +296,39 @@ pub fn compare_asset<A: Backend, B: Backend>(
     let shape = asset.density.shape;
     let (da, db) = (a.density_nodes(&ma, shape)?, b.density_nodes(&mb, shape)?);
     out.push(float_row(fixture, "density_nodes", &da, &db, 1e-4, 1e-4));
-    let q =
-        |v: f32| (v.clamp(0.0, m.density.max) / m.density.max.max(f32::MIN_POSITIVE) * 255.0) as u8;
-    let lsb: Vec<f64> = da
+    // The bake's own quantization (each backend relative to its own maximum), as
+    // `nerf-asset bake` would store it.
+    let (qa, qb) = (quantize_density(&da)?.data, quantize_density(&db)?.data);
+    let lsb: Vec<f64> = qa
         .iter()
-        .zip(&db)
-        .map(|(x, y)| q(*x).abs_diff(q(*y)) as f64)
+        .zip(&qb)
+        .map(|(x, y)| x.abs_diff(*y) as f64)
         .collect();
     let off = lsb.iter().filter(|&&d| d > 0.0).count();
-    let pass = lsb.iter().all(|&d| d <= 1.0) && off * 1000 <= lsb.len().max(1000);
+    let pass = qa.len() == qb.len() && lsb.iter().all(|&d| d <= 1.0) && off * 1000 <= lsb.len();
     out.push(row(
         fixture,
         "baked_density",
         lsb,
         "1 LSB on <= 0.1%".into(),
         pass,
-        format!("{off} nodes differ"),
+        format!("{off} of {} nodes differ", qa.len()),
     ));
+    if let Some(dir) = &o.out {
+        let slice = |q: &[u8]| density_slice(&m, shape, q);
+        let (sa, sb) = (slice(&qa), slice(&qb));
+        write_heatmaps(
+            dir,
+            &format!("{fixture}-density"),
+            shape[0] as u32,
+            shape[1] as u32,
+            1,
+            &sb,
+            &sa,
+            2.0 / 255.0,
+            &mut files,
+        )?;
+    }
 
     let (params, _) = resolve_orbit(
         asset,
@@ -309,7 +345,14 @@ pub fn compare_asset<A: Backend, B: Backend>(
     let per_pixel: Vec<f64> = (0..n)
         .map(|p| {
             (0..4)
-                .map(|c| (ia.rgba[4 * p + c] - ib.rgba[4 * p + c]).abs() as f64)
+                .map(|c| {
+                    let d = (ia.rgba[4 * p + c] - ib.rgba[4 * p + c]).abs() as f64;
+                    if d.is_nan() {
+                        f64::INFINITY
+                    } else {
+                        d
+                    }
+                })
                 .fold(0.0, f64::max)
         })
         .collect();
@@ -321,46 +364,35 @@ pub fn compare_asset<A: Backend, B: Backend>(
         .sum::<f64>()
         / ia.rgba.len().max(1) as f64;
     let within = per_pixel.iter().filter(|&&d| d <= 2.0 / 255.0).count();
-    let mut pass = within as f64 >= 0.999 * n as f64 && mean_all <= 0.25 / 255.0;
+    let pass = ia.rgba.len() == ib.rgba.len()
+        && mean_all.is_finite()
+        && within as f64 >= 0.999 * n as f64
+        && mean_all <= 0.25 / 255.0;
     let mut note = format!(
         "{:.3}% within 2/255, mean {:.3}/255",
         100.0 * within as f64 / n.max(1) as f64,
         mean_all * 255.0
     );
-    let bname = b.name();
     if !pass {
-        if let Some((_, why)) = KNOWN_RENDER_PROBLEMS
-            .iter()
-            .find(|(k, _)| bname.contains(k) || a.name().contains(k))
-        {
-            pass = true;
-            note += &format!("; known driver problem, not counted: {why}");
+        let names = format!("{} {}", a.name(), b.name());
+        for (k, why) in KNOWN_RENDER_PROBLEMS {
+            if names.contains(k) {
+                note += &format!("; known driver problem on {k}: {why}");
+            }
         }
     }
     if let Some(dir) = &o.out {
-        let img = |i: &nerf_asset_core::Image| -> Vec<f32> { i.rgba.clone() };
-        let (pa, pb) = (img(&ia), img(&ib));
-        write_comparison(
+        write_heatmaps(
             dir,
             &format!("{fixture}-render"),
-            FloatImage {
-                width: o.width,
-                height: o.height,
-                channels: 4,
-                data: &pb,
-            },
-            FloatImage {
-                width: o.width,
-                height: o.height,
-                channels: 4,
-                data: &pa,
-            },
+            o.width,
+            o.height,
+            4,
+            &ib.rgba,
+            &ia.rgba,
             8.0 / 255.0,
-        )
-        .map_err(|e| ToolsError::Io {
-            path: dir.display().to_string(),
-            source: std::io::Error::other(e.to_string()),
-        })?;
+            &mut files,
+        )?;
     }
     let mut r = row(
         fixture,
@@ -372,16 +404,59 @@ pub fn compare_asset<A: Backend, B: Backend>(
     );
     r.mean = mean_all;
     out.push(r);
-    Ok(out)
+    Ok((out, files))
 }
 
-/// Every `.gltf` / `.glb` under `dir` (sorted), each node of each file under default conventions.
-pub fn compare_dir(
-    a: &AnyBackend,
-    b: &AnyBackend,
+/// The middle z slice of a density grid of `shape` in storage order, as an x-by-y gray image.
+fn density_slice(m: &Model, shape: [usize; 3], q: &[u8]) -> Vec<f32> {
+    let k = shape[2] / 2;
+    let mut v = Vec::with_capacity(shape[0] * shape[1]);
+    for j in (0..shape[1]).rev() {
+        for i in 0..shape[0] {
+            let idx = reference::grid_index(m.conventions.grid_order, shape, i, j, k);
+            v.push(q.get(idx).copied().unwrap_or(0) as f32 / 255.0);
+        }
+    }
+    v
+}
+
+/// Writes `<case>-actual.png` (backend B), `-expected.png` (A) and `-difference.png` (a
+/// heatmap, full scale `full_scale`) and records their paths.
+#[allow(clippy::too_many_arguments)]
+fn write_heatmaps(
     dir: &Path,
-    o: &CompareOptions,
-) -> Result<CompareReport, ToolsError> {
+    case: &str,
+    width: u32,
+    height: u32,
+    channels: usize,
+    actual: &[f32],
+    expected: &[f32],
+    full_scale: f32,
+    files: &mut Vec<String>,
+) -> Result<(), ToolsError> {
+    let img = |data| FloatImage {
+        width,
+        height,
+        channels,
+        data,
+    };
+    let written =
+        write_comparison(dir, case, img(actual), img(expected), full_scale).map_err(|e| {
+            ToolsError::Io {
+                path: dir.display().to_string(),
+                source: std::io::Error::other(e.to_string()),
+            }
+        })?;
+    files.extend(
+        [written.actual, written.expected, written.difference]
+            .iter()
+            .map(|p| p.display().to_string()),
+    );
+    Ok(())
+}
+
+/// Every `.gltf` / `.glb` directly under `dir`, sorted.
+pub fn fixture_files(dir: &Path) -> Result<Vec<PathBuf>, ToolsError> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|source| ToolsError::Io {
             path: dir.display().to_string(),
@@ -391,8 +466,23 @@ pub fn compare_dir(
         .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("gltf" | "glb")))
         .collect();
     files.sort();
+    Ok(files)
+}
+
+/// Every node of every file under `conventions`; `progress(file)` is called before each file.
+/// Writes `report.json` (and the heatmaps) under `o.out` when set.
+pub fn compare_files<A: Backend, B: Backend>(
+    a: &A,
+    b: &B,
+    files: &[PathBuf],
+    conventions: &Conventions,
+    o: &CompareOptions,
+    progress: &mut dyn FnMut(&Path),
+) -> Result<CompareReport, ToolsError> {
     let mut results = Vec::new();
-    for f in &files {
+    let mut images = Vec::new();
+    for f in files {
+        progress(f);
         let loaded =
             nerf_asset_format::Document::from_path(f, &Default::default()).map_err(|e| {
                 ToolsError::Input {
@@ -406,26 +496,35 @@ pub fn compare_dir(
             .and_then(|s| s.to_str())
             .unwrap_or("fixture")
             .replace('.', "-");
-        for (k, node) in loaded.document.nodes.iter().enumerate() {
+        for node in &loaded.document.nodes {
             let name = if loaded.document.nodes.len() > 1 {
-                format!("{stem}-node{k}")
+                format!("{stem}-node{}", node.node_index)
             } else {
                 stem.clone()
             };
-            results.extend(compare_asset(
-                a,
-                b,
-                &name,
-                &node.asset,
-                &Conventions::default(),
-                o,
-            )?);
+            let (rows, written) =
+                compare_asset(a, b, &name, &node.asset, conventions, o).map_err(|e| {
+                    ToolsError::Input {
+                        path: f.display().to_string(),
+                        location: format!("node {}", node.node_index),
+                        message: e.to_string(),
+                    }
+                })?;
+            results.extend(rows);
+            images.extend(written);
         }
     }
     let report = CompareReport {
         backend_a: a.name(),
         backend_b: b.name(),
+        options: ReportOptions {
+            points: o.points,
+            width: o.width,
+            height: o.height,
+            seed: o.seed,
+        },
         results,
+        images,
     };
     if let Some(out) = &o.out {
         std::fs::create_dir_all(out).map_err(|source| ToolsError::Io {
@@ -439,4 +538,138 @@ pub fn compare_dir(
         })?;
     }
     Ok(report)
+}
+
+/// [`compare_files`] over [`fixture_files`] of `dir`, default conventions.
+pub fn compare_dir<A: Backend, B: Backend>(
+    a: &A,
+    b: &B,
+    dir: &Path,
+    o: &CompareOptions,
+) -> Result<CompareReport, ToolsError> {
+    let files = fixture_files(dir)?;
+    compare_files(a, b, &files, &Conventions::default(), o, &mut |_| {})
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nerf_asset::cpu::{Cpu, CpuModel};
+    use nerf_asset_core::{BackendError, Image};
+    use nerf_asset_format::example::{example_asset, ExampleShape};
+
+    /// The CPU backend with `skew` added to its spatial outputs and pixels: a backend that
+    /// disagrees, to prove the comparison can fail.
+    struct Skewed(Cpu, f32);
+
+    impl Backend for Skewed {
+        type Model = CpuModel;
+        fn name(&self) -> String {
+            "skewed cpu".into()
+        }
+        fn prepare(&self, m: &Model) -> Result<CpuModel, BackendError> {
+            self.0.prepare(m)
+        }
+        fn render(
+            &self,
+            m: &CpuModel,
+            c: &Camera,
+            o: &RenderOptions,
+        ) -> Result<Image, BackendError> {
+            let mut i = self.0.render(m, c, o)?;
+            i.rgba.iter_mut().for_each(|v| *v += self.1);
+            Ok(i)
+        }
+        fn hash_indices(
+            &self,
+            m: &CpuModel,
+            p: &[Vec3],
+            l: usize,
+        ) -> Result<Vec<[u32; 8]>, BackendError> {
+            self.0.hash_indices(m, p, l)
+        }
+        fn encode(&self, m: &CpuModel, p: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+            self.0.encode(m, p)
+        }
+        fn spatial(&self, m: &CpuModel, p: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+            let mut s = self.0.spatial(m, p)?;
+            s.iter_mut().for_each(|v| *v += self.1);
+            Ok(s)
+        }
+        fn view(&self, m: &CpuModel, f: &[f32], d: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+            self.0.view(m, f, d)
+        }
+        fn density_nodes(&self, m: &CpuModel, s: [usize; 3]) -> Result<Vec<f32>, BackendError> {
+            self.0.density_nodes(m, s)
+        }
+        fn occupancy(&self, m: &CpuModel, p: &[Vec3]) -> Result<Vec<bool>, BackendError> {
+            self.0.occupancy(m, p)
+        }
+    }
+
+    fn options() -> CompareOptions {
+        CompareOptions {
+            points: 300,
+            width: 12,
+            height: 10,
+            ..Default::default()
+        }
+    }
+
+    fn verdicts(rows: &[StageResult]) -> Vec<(&str, bool)> {
+        rows.iter().map(|r| (r.stage.as_str(), r.pass)).collect()
+    }
+
+    #[test]
+    fn a_disagreeing_backend_fails_the_stages_it_skews() {
+        let asset = example_asset(&ExampleShape::small(), 5, false);
+        let c = Conventions::default();
+        let (same, _) =
+            compare_asset(&Cpu::new(), &Cpu::new(), "x", &asset, &c, &options()).unwrap();
+        assert!(same.iter().all(|r| r.pass && r.max == 0.0), "{same:?}");
+
+        let skew = Skewed(Cpu::new(), 0.05);
+        let (rows, _) = compare_asset(&Cpu::new(), &skew, "x", &asset, &c, &options()).unwrap();
+        assert_eq!(
+            verdicts(&rows),
+            [
+                ("hash_indices", true),
+                ("encode", true),
+                ("spatial", false),
+                ("view", true),
+                ("occupancy", true),
+                ("density_nodes", true),
+                ("baked_density", true),
+                ("render", false),
+            ]
+        );
+        let spatial = &rows[2];
+        assert!((spatial.max - 0.05).abs() < 1e-3, "{spatial:?}");
+        let report = CompareReport {
+            backend_a: "a".into(),
+            backend_b: "b".into(),
+            options: ReportOptions {
+                points: 1,
+                width: 1,
+                height: 1,
+                seed: 1,
+            },
+            results: rows,
+            images: vec![],
+        };
+        assert!(!report.passed());
+        assert_eq!(report.failures().count(), 2);
+        assert!(report.table().contains("FAIL"));
+        let json: serde_json::Value = serde_json::from_str(&report.to_json()).unwrap();
+        assert_eq!(json["results"][7]["stage"], "render");
+        assert_eq!(json["results"][7]["pass"], false);
+    }
+
+    #[test]
+    fn summary_gives_max_mean_and_p999() {
+        let e: Vec<f64> = (1..=2000).map(|i| i as f64).collect();
+        let (max, mean, p) = summary(e);
+        assert_eq!((max, mean, p), (2000.0, 1000.5, 1998.0));
+        assert_eq!(summary(vec![]), (0.0, 0.0, 0.0));
+    }
 }

@@ -2,9 +2,11 @@
 
 mod adapters;
 mod bake;
+mod bench;
 mod calibrate;
 mod check_density;
 mod common;
+mod compare;
 mod convert;
 mod inspect;
 mod mesh;
@@ -57,6 +59,10 @@ enum Command {
     Reconstruct(reconstruct::Args),
     /// List the GPU adapters wgpu sees and what --backend auto picks.
     Adapters(adapters::Args),
+    /// Per-stage throughput and frame time of one asset on one backend.
+    Bench(Box<bench::Args>),
+    /// Every stage of every asset on two backends against SEMANTICS.md section 14 (exit 1 on any failure).
+    Compare(compare::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<Status> {
@@ -73,5 +79,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Status> {
         Command::Mesh(a) => mesh::run(&a),
         Command::Reconstruct(a) => reconstruct::run(&a),
         Command::Adapters(a) => adapters::run(&a),
+        Command::Bench(a) => bench::run(&a),
+        Command::Compare(a) => compare::run(&a),
     }
 }

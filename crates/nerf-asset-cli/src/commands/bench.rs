@@ -1,0 +1,427 @@
+//! `nerf-asset bench`: per-stage throughput of one asset on one backend (encode, spatial,
+//! vdep, query = spatial + vdep, density-node probe, occupancy) and the frame time of a
+//! render from the asset's camera; medians over `--reps` timed runs after one warm-up.
+//!
+//! Wall time covers everything the caller waits for (for wgpu: upload, dispatch and
+//! readback); for wgpu renders the GPU time of the compute passes (timestamp queries) is
+//! reported separately where the adapter supports them.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use glam::Vec3;
+use nerf_asset_core::{
+    resolve_orbit, Backend, BackendError, Camera, CameraRequest, Image, Model, RenderOptions,
+};
+use serde::Serialize;
+
+use super::common;
+use crate::engine::{AnyBackend, ComputeArgs};
+use crate::exit::Status;
+use crate::progress::{self, duration};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The .gltf or .glb file.
+    pub file: PathBuf,
+    /// Points per stage call (the density probe uses the nearest cube, k^3).
+    #[arg(long, default_value_t = 1 << 16)]
+    pub samples: usize,
+    /// Render width.
+    #[arg(long, default_value_t = 800)]
+    pub width: u32,
+    /// Render height.
+    #[arg(long, default_value_t = 800)]
+    pub height: u32,
+    /// Samples per pixel of the render (a perfect square).
+    #[arg(long, default_value_t = 1)]
+    pub spp: u32,
+    /// Timed repetitions per stage (after one untimed warm-up); the median is reported.
+    #[arg(long, default_value_t = 5)]
+    pub reps: usize,
+    /// Render without distance and occupancy skipping.
+    #[arg(long)]
+    pub no_skip: bool,
+    /// glTF node index of the extension node (default: the first).
+    #[arg(long)]
+    pub node: Option<usize>,
+    #[command(flatten)]
+    pub compute: ComputeArgs,
+    /// Print JSON on stdout (the summary line goes to stderr).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One measured stage.
+#[derive(Debug, Clone, Serialize)]
+pub struct StageFigure {
+    pub stage: &'static str,
+    /// Items per call (points, nodes or rays).
+    pub items: u64,
+    /// What an item is.
+    pub unit: &'static str,
+    /// Median wall time per call (ms).
+    pub wall_ms: f64,
+    /// Items per second at the median wall time.
+    pub per_s: f64,
+    /// Median GPU time per call from timestamp queries (ms), where measured.
+    pub gpu_ms: Option<f64>,
+    /// Wall time of every timed repetition (ms).
+    pub runs_ms: Vec<f64>,
+}
+
+#[derive(Debug, Serialize)]
+struct Report {
+    file: String,
+    backend: String,
+    /// Whether the GPU time of renders comes from timestamp queries.
+    timestamps: bool,
+    levels: usize,
+    table_size: usize,
+    features: usize,
+    reps: usize,
+    render: RenderSetup,
+    /// Model preparation (upload for wgpu), once.
+    prepare_ms: f64,
+    stages: Vec<StageFigure>,
+}
+
+#[derive(Debug, Serialize)]
+struct RenderSetup {
+    width: u32,
+    height: u32,
+    spp: u32,
+    skips: bool,
+    /// Median over the timed renders of the samples at which the MLPs were evaluated.
+    samples_evaluated: u64,
+}
+
+fn check_args(args: &Args) -> Result<()> {
+    if args.samples == 0 {
+        bail!("--samples: must be at least 1");
+    }
+    if args.samples > 1 << 26 {
+        bail!("--samples: {} is more than 2^26", args.samples);
+    }
+    if args.reps == 0 || args.reps > 1000 {
+        bail!("--reps: {} must be in 1..=1000", args.reps);
+    }
+    if args.width == 0 || args.height == 0 {
+        bail!(
+            "--width/--height: image size {}x{} must be at least 1x1",
+            args.width,
+            args.height
+        );
+    }
+    if (args.width as u64) * (args.height as u64) > 1 << 28 {
+        bail!(
+            "--width/--height: {}x{} is more than 2^28 pixels",
+            args.width,
+            args.height
+        );
+    }
+    let n = (args.spp as f64).sqrt().round() as u32;
+    if args.spp == 0 || n * n != args.spp {
+        bail!(
+            "--spp: {} is not a perfect square (1, 4, 9, 16, ...)",
+            args.spp
+        );
+    }
+    Ok(())
+}
+
+/// Deterministic points uniformly in `[lo, hi]` (SplitMix64; no RNG state to share).
+fn points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
+    let mut s = seed;
+    let mut next = move || {
+        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = s;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+    };
+    (0..n)
+        .map(|_| lo + Vec3::new(next(), next(), next()) * (hi - lo))
+        .collect()
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.total_cmp(b));
+    match s.len() {
+        0 => 0.0,
+        n if n % 2 == 1 => s[n / 2],
+        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Times `f` once untimed, then `reps` times; `f` returns an optional GPU time.
+fn time_stage(
+    stage: &'static str,
+    items: u64,
+    unit: &'static str,
+    reps: usize,
+    tick: &dyn Fn(),
+    mut f: impl FnMut() -> Result<Option<Duration>, BackendError>,
+) -> Result<StageFigure> {
+    f().with_context(|| format!("bench stage {stage}"))?;
+    let mut runs = Vec::with_capacity(reps);
+    let mut gpu = Vec::new();
+    for _ in 0..reps {
+        let t = Instant::now();
+        let g = f().with_context(|| format!("bench stage {stage}"))?;
+        runs.push(ms(t.elapsed()));
+        gpu.extend(g.map(ms));
+        tick();
+    }
+    let wall_ms = median(&runs);
+    Ok(StageFigure {
+        stage,
+        items,
+        unit,
+        wall_ms,
+        per_s: items as f64 / (wall_ms / 1e3).max(1e-12),
+        gpu_ms: (!gpu.is_empty()).then(|| median(&gpu)),
+        runs_ms: runs,
+    })
+}
+
+/// A render returning the image and the GPU time of its passes, where measured.
+type TimedRender<'a, M> =
+    &'a dyn Fn(&M, &Camera, &RenderOptions) -> Result<(Image, Option<Duration>), BackendError>;
+
+struct Setup<'a> {
+    args: &'a Args,
+    model: &'a Model,
+    camera: Camera,
+    options: RenderOptions,
+    tick: &'a dyn Fn(),
+}
+
+/// Every stage on one backend.
+fn run_stages<B: Backend>(
+    b: &B,
+    s: &Setup<'_>,
+    render: TimedRender<'_, B::Model>,
+) -> Result<(f64, Vec<StageFigure>, u64)> {
+    let (args, model, tick) = (s.args, s.model, s.tick);
+    let t = Instant::now();
+    let prepared = b.prepare(model).context("preparing the model")?;
+    let prepare_ms = ms(t.elapsed());
+    let n = args.samples;
+    let pts = points(1, n, model.bbox_min, model.bbox_max);
+    let dirs: Vec<Vec3> = points(2, n, Vec3::splat(-1.0), Vec3::splat(1.0))
+        .into_iter()
+        .map(|d| if d.length() > 1e-3 { d } else { Vec3::X })
+        .collect();
+    let spatial = b.spatial(&prepared, &pts)?;
+    let stride = model.spatial_outputs().max(1);
+    let feats: Vec<f32> = spatial
+        .chunks(stride)
+        .flat_map(|c| c.get(4..).unwrap_or(&[]).to_vec())
+        .collect();
+    let k = ((n as f64).cbrt().round() as usize).max(1);
+    let reps = args.reps;
+    let items = n as u64;
+    let mut out = vec![
+        time_stage("encode", items, "points", reps, tick, || {
+            b.encode(&prepared, &pts).map(|_| None)
+        })?,
+        time_stage("spatial", items, "points", reps, tick, || {
+            b.spatial(&prepared, &pts).map(|_| None)
+        })?,
+        time_stage("vdep", items, "points", reps, tick, || {
+            b.view(&prepared, &feats, &dirs).map(|_| None)
+        })?,
+        time_stage("query", items, "points", reps, tick, || {
+            let s = b.spatial(&prepared, &pts)?;
+            let f: Vec<f32> = s
+                .chunks(stride)
+                .flat_map(|c| c.get(4..).unwrap_or(&[]).to_vec())
+                .collect();
+            b.view(&prepared, &f, &dirs).map(|_| None)
+        })?,
+        time_stage(
+            "density probe",
+            (k * k * k) as u64,
+            "nodes",
+            reps,
+            tick,
+            || b.density_nodes(&prepared, [k, k, k]).map(|_| None),
+        )?,
+        time_stage("occupancy", items, "points", reps, tick, || {
+            b.occupancy(&prepared, &pts).map(|_| None)
+        })?,
+    ];
+    let rays = args.width as u64 * args.height as u64 * args.spp as u64;
+    let mut evaluated = Vec::new();
+    out.push(time_stage("render", rays, "rays", reps, tick, || {
+        let (img, gpu) = render(&prepared, &s.camera, &s.options)?;
+        evaluated.push(img.stats.samples_evaluated as f64);
+        Ok(gpu)
+    })?);
+    Ok((prepare_ms, out, median(&evaluated) as u64))
+}
+
+fn rate(per_s: f64) -> String {
+    progress::rate(per_s, Duration::from_secs(1))
+}
+
+fn table(r: &Report) -> String {
+    let mut s = format!(
+        "{}\nbackend: {}{}\nmodel: {} levels x {} entries x {} features; prepare {:.1} ms\nrender: {} x {}, {} spp, skips {}, {} MLP samples; median of {} runs after 1 warm-up\n\n",
+        r.file,
+        r.backend,
+        if r.timestamps { " (GPU timestamps)" } else { "" },
+        r.levels,
+        r.table_size,
+        r.features,
+        r.prepare_ms,
+        r.render.width,
+        r.render.height,
+        r.render.spp,
+        if r.render.skips { "on" } else { "off" },
+        r.render.samples_evaluated,
+        r.reps
+    );
+    s += &format!(
+        "{:<14} {:>10} {:>7} {:>11} {:>14} {:>11}\n",
+        "stage", "items", "unit", "wall ms", "throughput", "gpu ms"
+    );
+    for f in &r.stages {
+        s += &format!(
+            "{:<14} {:>10} {:>7} {:>11.2} {:>14} {:>11}\n",
+            f.stage,
+            f.items,
+            f.unit,
+            f.wall_ms,
+            format!("{}{}/s", rate(f.per_s), f.unit),
+            f.gpu_ms
+                .map(|g| format!("{g:.2}"))
+                .unwrap_or_else(|| "-".into())
+        );
+    }
+    s
+}
+
+pub fn run(args: &Args) -> Result<Status> {
+    let start = Instant::now();
+    check_args(args)?;
+    let conventions = args.compute.conventions()?;
+    let document = common::load_document(&args.file)?;
+    let node = common::select_node(&args.file, &document, args.node)?;
+    let asset = &node.asset;
+    let model = Model::new(asset, &conventions)
+        .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
+    let backend = args.compute.backend()?;
+
+    let mut options = RenderOptions::from_asset(asset);
+    options.spp = args.spp;
+    options.distance_skip = !args.no_skip;
+    options.occupancy_skip = !args.no_skip;
+    let (params, warnings) = resolve_orbit(
+        asset,
+        &CameraRequest {
+            width: args.width,
+            height: args.height,
+            ..Default::default()
+        },
+    );
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    let camera = Camera::orbit(&params, args.width, args.height);
+    // 7 stages, each one warm-up (not counted) and `reps` timed runs.
+    let bar = progress::bar(7 * args.reps as u64, "bench");
+    let tick = || bar.inc(1);
+    let setup = Setup {
+        args,
+        model: &model,
+        camera,
+        options,
+        tick: &tick,
+    };
+    let (timestamps, (prepare_ms, stages, samples_evaluated)) = match &backend {
+        AnyBackend::Cpu(b) => (
+            false,
+            run_stages(b, &setup, &|m, c, o| b.render(m, c, o).map(|i| (i, None)))?,
+        ),
+        AnyBackend::Wgpu(b) => (
+            b.has_timestamps(),
+            run_stages(b, &setup, &|m, c, o| {
+                b.render_timed(m, c, o).map(|(i, t)| (i, t.gpu))
+            })?,
+        ),
+    };
+    bar.finish_and_clear();
+    let report = Report {
+        file: args.file.display().to_string(),
+        backend: backend.name(),
+        timestamps,
+        levels: model.levels,
+        table_size: model.table_size,
+        features: model.features,
+        reps: args.reps,
+        render: RenderSetup {
+            width: args.width,
+            height: args.height,
+            spp: args.spp,
+            skips: !args.no_skip,
+            samples_evaluated,
+        },
+        prepare_ms,
+        stages,
+    };
+    let render = report.stages.last().map(|f| f.wall_ms).unwrap_or(0.0);
+    let query = report
+        .stages
+        .iter()
+        .find(|f| f.stage == "query")
+        .map(|f| f.per_s)
+        .unwrap_or(0.0);
+    let summary = format!(
+        "benchmarked {} in {}: query {}points/s, {}x{} frame {:.1} ms ({:.1} frames/s) on {}",
+        args.file.display(),
+        duration(start.elapsed()),
+        rate(query),
+        args.width,
+        args.height,
+        render,
+        1e3 / render.max(1e-9),
+        report.backend
+    );
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        eprintln!("{summary}");
+    } else {
+        print!("{}", table(&report));
+        println!("{summary}");
+    }
+    Ok(Status::Success)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert_eq!(median(&[]), 0.0);
+    }
+
+    #[test]
+    fn points_stay_in_the_box() {
+        let (lo, hi) = (Vec3::new(-1.0, 0.0, 2.0), Vec3::new(1.0, 0.5, 3.0));
+        let p = points(7, 1000, lo, hi);
+        assert_eq!(p.len(), 1000);
+        assert!(p.iter().all(|q| q.cmpge(lo).all() && q.cmple(hi).all()));
+        assert_ne!(p[0], p[1]);
+    }
+}
