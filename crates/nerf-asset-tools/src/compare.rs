@@ -211,13 +211,6 @@ fn hash_safe(m: &Model, p: Vec3) -> bool {
     })
 }
 
-/// Known driver problems (data, keyed by adapter-name substring): named in the note of a
-/// failing render row so the reader knows where to look. They do not change the verdict.
-pub const KNOWN_RENDER_PROBLEMS: &[(&str, &str)] = &[(
-    "llvmpipe",
-    "llvmpipe caps loop iterations per invocation (shared by nested loops): long rays stop early",
-)];
-
 /// Compares every stage of one asset on backends `a` (reference) and `b`.
 pub fn compare_asset<A: Backend, B: Backend>(
     a: &A,
@@ -368,19 +361,11 @@ pub fn compare_asset<A: Backend, B: Backend>(
         && mean_all.is_finite()
         && within as f64 >= 0.999 * n as f64
         && mean_all <= 0.25 / 255.0;
-    let mut note = format!(
+    let note = format!(
         "{:.3}% within 2/255, mean {:.3}/255",
         100.0 * within as f64 / n.max(1) as f64,
         mean_all * 255.0
     );
-    if !pass {
-        let names = format!("{} {}", a.name(), b.name());
-        for (k, why) in KNOWN_RENDER_PROBLEMS {
-            if names.contains(k) {
-                note += &format!("; known driver problem on {k}: {why}");
-            }
-        }
-    }
     if let Some(dir) = &o.out {
         write_heatmaps(
             dir,
