@@ -1,6 +1,7 @@
-//! Render time on a full-size solid analytic asset (the closed-form box of
-//! `nerf_asset_cpu::testing::solid_box` until the tools' synthetic sphere is used), default
-//! camera, 1 spp, 2 threads, at 200^2 .. 1600^2.
+//! Render time on a full-size closed-form solid box (`nerf_asset_cpu::testing::solid_box`),
+//! default camera, 1 spp, 2 threads, at 200^2 .. 1600^2: a heavier workload (about 10
+//! samples per ray) than the analytic sphere of the tools crate's `render` bench.
+//! `cargo bench -p nerf-asset-cpu --bench render_box`.
 mod common;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -19,7 +20,7 @@ fn bench(c: &mut Criterion) {
         .prepare(&Model::new(&asset, &Conventions::default()).unwrap())
         .unwrap();
     let o = RenderOptions::from_asset(&asset);
-    let mut g = c.benchmark_group("render");
+    let mut g = c.benchmark_group("render_box");
     g.sample_size(10);
     for side in [200u32, 400, 800, 1600] {
         let (p, _) = resolve_orbit(&asset, &CameraRequest::default());
