@@ -146,7 +146,7 @@ pub(crate) fn encode_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
         u, enc, idx, wts, ..
     } = batch;
     for (l, &lv) in m.levels.iter().enumerate() {
-        let table = &core.table[l * t * f..(l + 1) * t * f];
+        let table = &m.table.as_slice()[l * t * f..(l + 1) * t * f];
         for s in 0..n {
             let (c, w) = level_coords(mode, u[s], lv.res);
             idx[s] = corner_indices(mode, lv, c, t as u32);

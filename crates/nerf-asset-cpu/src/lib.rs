@@ -16,6 +16,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod batch;
+mod huge;
 mod prepared;
 mod render;
 mod simd;

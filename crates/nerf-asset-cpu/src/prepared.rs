@@ -2,9 +2,12 @@
 //! need. The hash table stays f16 (decoded on load with F16C where available): half the
 //! footprint of f32 measured faster, as lookups are cache-miss bound.
 
+use half::f16;
 use nerf_asset_core::grid::GridGeometry;
 use nerf_asset_core::reference::level_is_dense;
 use nerf_asset_core::Model;
+
+use crate::huge::HugeTable;
 
 /// Per-level constants of the hash-grid encoding.
 #[derive(Debug, Clone, Copy)]
@@ -22,6 +25,8 @@ pub struct CpuModel {
     pub(crate) max_width: usize,
     pub(crate) density: GridGeometry,
     pub(crate) distance: GridGeometry,
+    /// The hash table the encoder reads (a copy of `core.table` on huge pages).
+    pub(crate) table: HugeTable<f16>,
 }
 
 impl CpuModel {
@@ -52,6 +57,7 @@ impl CpuModel {
         let density = geom(core.density.shape);
         let distance = geom(core.distance.shape);
         CpuModel {
+            table: HugeTable::new(&core.table),
             core,
             levels,
             max_width,

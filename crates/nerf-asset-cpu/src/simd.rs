@@ -1,4 +1,4 @@
-//! Runtime CPU feature dispatch: the only module allowed `unsafe`.
+//! Runtime CPU feature dispatch: with `huge`, the only modules allowed `unsafe`.
 //!
 //! CI builds for generic x86-64, so the hot loops are written once as `#[inline(always)]`
 //! generic code (`FMA = false`: separate multiply and add, SSE2 autovectorized) and

@@ -97,9 +97,11 @@ fn bench(c: &mut Criterion) {
     for side in sides {
         let cam = Camera::orbit(&p, side, side);
         g.throughput(Throughput::Elements(side as u64 * side as u64));
-        g.bench_with_input(BenchmarkId::new("sphere_full_1spp", side), &cam, |b, cam| {
-            b.iter(|| cpu.render(&m, cam, &o).expect("render"))
-        });
+        g.bench_with_input(
+            BenchmarkId::new("sphere_full_1spp", side),
+            &cam,
+            |b, cam| b.iter(|| cpu.render(&m, cam, &o).expect("render")),
+        );
     }
     g.finish();
 }
