@@ -1,10 +1,110 @@
 //! Tolerant extraction of typed values from one extension object (SEMANTICS.md section 1):
 //! shapes as arrays of non-negative integers (`2.0` accepted), scalars as numbers or
 //! one-element arrays, booleans and strings strictly typed.
+//!
+//! [`field_list`] is the list of every key the reader knows, with its JSON type: the
+//! hostile-input corpus is generated from it (one missing-key and one wrong-type file per
+//! key), and a test keeps it equal to the set of keys the reader consumes.
 
 use crate::problem::{Code, Report};
 use serde_json::{Map, Value};
 use std::collections::BTreeSet;
+
+/// Element type of an array payload, as stored (little-endian).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Element {
+    F16,
+    F32,
+    U8,
+    I32,
+}
+
+/// The JSON type a key's value must have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FieldKind {
+    /// A string holding a base64 data URI of an array of this element type.
+    Payload(Element),
+    /// An array of non-negative integers (`*_shape`, `hash_grid_res`).
+    Shape,
+    /// A number (or a one-element array holding one), finite as f32.
+    Scalar,
+    /// An integer (or a one-element array holding one; `2.0` accepted) in a range.
+    Integer,
+    /// An array of exactly this many numbers.
+    Vector(usize),
+    Bool,
+    String,
+}
+
+/// One key of the extension object.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldSpec {
+    pub key: String,
+    pub kind: FieldKind,
+    /// Required in every file. The four mesh keys are not, but once one is present all
+    /// four are (SEMANTICS.md section 12).
+    pub required: bool,
+}
+
+/// Every key the reader knows, in FORMAT-SPEC.txt order, for `spatial_layers` and
+/// `vdep_layers` MLP layers (the counts in force decide which layer keys exist).
+pub fn field_list(spatial_layers: u32, vdep_layers: u32) -> Vec<FieldSpec> {
+    use FieldKind::*;
+    let mut out = Vec::new();
+    let mut add = |key: &str, kind: FieldKind, required: bool| {
+        out.push(FieldSpec {
+            key: key.to_string(),
+            kind,
+            required,
+        })
+    };
+    add("hash_grid", Payload(Element::F16), true);
+    add("hash_grid_shape", Shape, true);
+    add("hash_grid_res", Shape, true);
+    for (prefix, n) in [("spatial_mlp", spatial_layers), ("vdep_mlp", vdep_layers)] {
+        for k in 0..n {
+            for part in ["weight", "bias"] {
+                add(
+                    &format!("{prefix}_l{k}_{part}"),
+                    Payload(Element::F32),
+                    true,
+                );
+                add(&format!("{prefix}_l{k}_{part}_shape"), Shape, true);
+            }
+        }
+    }
+    add("distance_grid", Payload(Element::U8), true);
+    add("distance_grid_shape", Shape, true);
+    add("distance_max", Scalar, true);
+    add("density", Payload(Element::U8), true);
+    add("density_shape", Shape, true);
+    add("density_max", Scalar, true);
+    add("sigma_threshold", Scalar, true);
+    add("model_type", String, false);
+    add("version", String, false);
+    for key in ["bbox_min_xzy", "bbox_max_xzy"] {
+        add(key, Vector(3), false);
+    }
+    for key in ["camera_dist", "camera_elev", "camera_azim"] {
+        add(&format!("{key}_minmax"), Vector(2), false);
+        add(key, Scalar, false);
+    }
+    add("camera_lookat_xyz", Vector(3), false);
+    add("background_color", Vector(3), false);
+    for key in ["exposure", "gamma", "color_temperature"] {
+        add(key, Scalar, false);
+    }
+    add("mesh_verts", Payload(Element::F16), false);
+    add("mesh_verts_shape", Shape, false);
+    add("mesh_faces", Payload(Element::I32), false);
+    add("mesh_faces_shape", Shape, false);
+    add("split_diffuse_vdep", Bool, false);
+    add("warp_bound", Scalar, false);
+    add("spatial_mlp_layer_num", Integer, false);
+    add("vdep_mlp_layer_num", Integer, false);
+    add("viewdir_pos_freq", Integer, false);
+    out
+}
 
 /// An extension object being read, with the path prefix for its problems and the set of
 /// keys that failed (so later rules skip them instead of piling on).
@@ -294,5 +394,36 @@ impl<'r> Fields<'r> {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::example::{example_asset, ExampleShape};
+    use crate::{Document, Limits, EXTENSION_NAME};
+
+    /// The list is the reader's: the keys of a file with every optional key and a mesh are
+    /// exactly the listed ones, and each required one, removed, is reported missing.
+    #[test]
+    fn field_list_is_the_set_of_keys_the_reader_knows() {
+        let asset = example_asset(&ExampleShape::small(), 1, true);
+        let bytes = Document::from_asset(asset).to_gltf_bytes().expect("writes");
+        let root: Value = serde_json::from_slice(&bytes).expect("json");
+        let ext = root["nodes"][0]["extensions"][EXTENSION_NAME]
+            .as_object()
+            .expect("extension");
+        let list = field_list(2, 3);
+        let listed: BTreeSet<&str> = list.iter().map(|f| f.key.as_str()).collect();
+        let written: BTreeSet<&str> = ext.keys().map(String::as_str).collect();
+        assert_eq!(listed, written);
+        assert_eq!(listed.len(), list.len(), "keys are unique");
+        assert_eq!(list.iter().filter(|f| f.required).count(), 30);
+        let loaded = Document::from_slice(&bytes, &Limits::default()).expect("loads");
+        assert!(
+            loaded.report.is_empty(),
+            "no key is unknown to the reader: {:?}",
+            loaded.report
+        );
     }
 }

@@ -33,6 +33,7 @@ pub use document::{
     validate_path, validate_slice, AssetNode, Document, LoadTimings, Loaded, NodeTransform,
 };
 pub use error::FormatError;
+pub use fields::{field_list, Element, FieldKind, FieldSpec};
 pub use limits::Limits;
 pub use mlp::WeightLayout;
 pub use problem::{Code, Problem, Report, Severity};

@@ -88,6 +88,53 @@ pub(crate) fn decode_into(s: &str, out: &mut [u8]) -> Result<Compressed, DecodeE
     }
 }
 
+/// No deflate stream inflates more than 1032-fold (a 258-byte match per 2 bits).
+const MAX_DEFLATE_RATIO: usize = 1032;
+
+/// Checks that a payload could decode to `expected` bytes before a buffer of that size is
+/// allocated, so that a tiny payload cannot make the reader allocate what its shape claims
+/// (a shape at the limit with 8 bytes of data). The common case looks only at the string's
+/// length and first 4 characters; only a payload that fails is decoded in full, to report
+/// exactly what [`decode_into`] would. A payload that passes may still fail there.
+pub(crate) fn precheck(s: &str, expected: usize) -> Result<(), DecodeError> {
+    let b64 = strip_data_uri(s).map_err(DecodeError::Base64)?;
+    let inflatable = |kind: Compressed, len: usize| {
+        kind != Compressed::Raw
+            && expected <= len.saturating_mul(MAX_DEFLATE_RATIO).saturating_add(1024)
+    };
+    if b64.len() % 4 == 0 {
+        let padding = b64.bytes().rev().take(2).filter(|&c| c == b'=').count();
+        let len = (b64.len() / 4 * 3).saturating_sub(padding);
+        if len == expected {
+            return Ok(());
+        }
+        if let Some(Ok(head)) = b64.get(..4).map(|h| STANDARD.decode(h)) {
+            if inflatable(detect(&head), len) {
+                return Ok(());
+            }
+        }
+    }
+    let bytes = STANDARD
+        .decode(b64)
+        .map_err(|e| DecodeError::Base64(format!("invalid base64: {}", lower(&e.to_string()))))?;
+    match detect(&bytes) {
+        _ if bytes.len() == expected => Ok(()),
+        Compressed::Raw => Err(DecodeError::Length {
+            actual: bytes.len(),
+        }),
+        kind if inflatable(kind, bytes.len()) => Ok(()),
+        kind => Err(DecodeError::Compression(format!(
+            "a {}-byte {} stream cannot inflate to the expected {expected} bytes",
+            bytes.len(),
+            if kind == Compressed::Gzip {
+                "gzip"
+            } else {
+                "zlib"
+            }
+        ))),
+    }
+}
+
 /// Library messages in this crate's style: lower-case, no trailing period.
 pub(crate) fn lower(s: &str) -> String {
     s.trim_end_matches('.').to_lowercase()
@@ -318,6 +365,38 @@ mod tests {
     }
     fn uri(b: &[u8]) -> String {
         format!("{DATA_URI_PREFIX}{}", STANDARD.encode(b))
+    }
+
+    /// A payload that cannot fill its buffer is refused before the buffer exists; one
+    /// that can (or whose failure needs inflating to see) passes, with the same error
+    /// kinds as a full decode.
+    #[test]
+    fn precheck_refuses_payloads_that_cannot_fill_their_buffer() {
+        let data: Vec<u8> = (0..1000u32).map(|i| (i % 7) as u8).collect();
+        assert_eq!(precheck(&uri(&data), 1000), Ok(()));
+        assert_eq!(precheck(&uri(&gz(&data)), 1000), Ok(()));
+        assert_eq!(
+            precheck(&uri(&data), 1 << 30),
+            Err(DecodeError::Length { actual: 1000 })
+        );
+        assert!(matches!(
+            precheck(&uri(&gz(&data)), 1 << 30),
+            Err(DecodeError::Compression(_))
+        ));
+        // 16 MiB of zeros compress about 1030-fold: within the bound, refused only when
+        // inflating (decode stops at the expected size).
+        let bomb = uri(&gz(&vec![0u8; 16 << 20]));
+        assert_eq!(precheck(&bomb, 16 << 20), Ok(()));
+        assert!(matches!(
+            decode(&bomb, 512),
+            Err(DecodeError::Compression(_))
+        ));
+        for bad in ["@@@@", "QUJD\nRA==", "data:application/octet-stream;base64"] {
+            assert!(
+                matches!(precheck(bad, 1 << 20), Err(DecodeError::Base64(_))),
+                "{bad}"
+            );
+        }
     }
 
     #[test]

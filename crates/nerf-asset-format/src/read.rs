@@ -437,10 +437,47 @@ fn decode_nodes(exts: Vec<(usize, Value)>, limits: &Limits, report: &mut Report)
 }
 
 fn decode_job(job: &Job) -> Result<Decoded, (Code, String)> {
-    // Each field decodes straight into its final, typed buffer (viewed as bytes; the view of
-    // an aligned typed Vec as u8 is always valid, unlike the reverse on payload bytes).
+    // Bounded memory: nothing is allocated for a payload that cannot fill its buffer.
+    let expected = job.count.saturating_mul(job.elem.size() as usize);
+    let (decoded, r) = match payload::precheck(&job.data, expected) {
+        Err(e) => (Decoded::U8(Vec::new()), Err(e)),
+        Ok(()) => decode_typed(job),
+    };
+    match r {
+        Ok(_) => Ok(decoded),
+        Err(e) => {
+            let msg = match &e {
+                DecodeError::Base64(m) | DecodeError::Compression(m) => m.clone(),
+                DecodeError::Length { actual } => {
+                    let size = job.elem.size() as usize;
+                    let dims: Vec<String> = job.shape.iter().map(u64::to_string).collect();
+                    let have = if actual % size == 0 {
+                        format!("length {}", actual / size)
+                    } else {
+                        format!("{actual} bytes (not a whole number of {size}-byte values)")
+                    };
+                    let product = if dims.len() > 1 {
+                        format!(" = {}", dims.join(" x "))
+                    } else {
+                        String::new()
+                    };
+                    format!(
+                        "{have}, expected {}{product} ({} {:?})",
+                        job.count, job.shape_key, job.shape
+                    )
+                }
+            };
+            Err((e.code(), msg))
+        }
+    }
+}
+
+/// Decodes a payload that passed [`payload::precheck`] into its final, typed buffer.
+fn decode_typed(job: &Job) -> (Decoded, Result<payload::Compressed, DecodeError>) {
+    // The buffer is viewed as bytes; the view of an aligned typed Vec as u8 is always
+    // valid, unlike the reverse on payload bytes.
     let n = job.count;
-    let (decoded, r) = match job.elem {
+    match job.elem {
         Elem::U8 => {
             let mut v = vec![0u8; n];
             let r = payload::decode_into(&job.data, &mut v);
@@ -471,33 +508,6 @@ fn decode_job(job: &Job) -> Result<Decoded, (Code, String)> {
                 v.iter_mut().for_each(|x| *x = i32::from_le(*x));
             }
             (Decoded::I32(v), r)
-        }
-    };
-    match r {
-        Ok(_) => Ok(decoded),
-        Err(e) => {
-            let msg = match &e {
-                DecodeError::Base64(m) | DecodeError::Compression(m) => m.clone(),
-                DecodeError::Length { actual } => {
-                    let size = job.elem.size() as usize;
-                    let dims: Vec<String> = job.shape.iter().map(u64::to_string).collect();
-                    let have = if actual % size == 0 {
-                        format!("length {}", actual / size)
-                    } else {
-                        format!("{actual} bytes (not a whole number of {size}-byte values)")
-                    };
-                    let product = if dims.len() > 1 {
-                        format!(" = {}", dims.join(" x "))
-                    } else {
-                        String::new()
-                    };
-                    format!(
-                        "{have}, expected {}{product} ({} {:?})",
-                        job.count, job.shape_key, job.shape
-                    )
-                }
-            };
-            Err((e.code(), msg))
         }
     }
 }
