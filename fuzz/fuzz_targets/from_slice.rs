@@ -6,14 +6,7 @@ use libfuzzer_sys::fuzz_target;
 use nerf_asset_format::{validate_slice, Document, Limits};
 
 fuzz_target!(|data: &[u8]| {
-    // Small limits keep each execution fast and bounded; the shapes checks are the same.
-    let limits = Limits {
-        max_hash_values: 1 << 16,
-        max_grid_voxels: 1 << 16,
-        max_mesh_vertices: 1 << 12,
-        max_mesh_faces: 1 << 12,
-        max_total_bytes: 1 << 22,
-    };
+    let limits = nerf_asset_fuzz::small_limits();
     match Document::from_slice(data, &limits) {
         Ok(loaded) => {
             // Whatever loads can be written and read back.

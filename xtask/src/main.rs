@@ -2,10 +2,12 @@
 //!
 //! - `gen-fixtures [--check] [--full]`: the committed fixtures under `fixtures/` (deterministic);
 //! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
+//! - `fuzz --seconds N [--target T]`: each cargo-fuzz target for N seconds, seeded from fixtures/;
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
 //! drives them.
 
+mod fuzz;
 mod gen_fixtures;
 mod test;
 
@@ -27,6 +29,8 @@ enum Task {
     GenFixtures(gen_fixtures::Args),
     /// Everything CI runs: prerequisites, fixture check, workspace tests, backend comparison.
     Test(test::Args),
+    /// Each cargo-fuzz target for N seconds (nightly), corpus seeded from fixtures/.
+    Fuzz(fuzz::Args),
 }
 
 /// The workspace root (the xtask lives one level below it).
@@ -42,6 +46,7 @@ fn main() -> ExitCode {
     let result = match cli.task {
         Task::GenFixtures(a) => gen_fixtures::run(&a),
         Task::Test(a) => test::run(&a),
+        Task::Fuzz(a) => fuzz::run(&a),
     };
     match result {
         Ok(code) => code,
