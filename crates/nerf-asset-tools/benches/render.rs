@@ -36,24 +36,14 @@ fn cached_sphere(cpu: &Cpu) -> Asset {
     asset
 }
 
-/// Peak resident memory in KiB since the last [`reset_peak`] (`VmHWM`), 0 if unknown.
-fn peak_kib() -> u64 {
+/// A `/proc/self/status` figure in KiB (`VmHWM`: peak resident memory since the last
+/// [`reset_peak`]; `VmRSS`: resident now), 0 if unknown.
+fn status_kib(field: &str) -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
             s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
-        })
-        .unwrap_or(0)
-}
-
-fn rss_kib() -> u64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmRSS:"))
+                .find(|l| l.starts_with(field))
                 .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
         })
         .unwrap_or(0)
@@ -75,11 +65,11 @@ fn bench(c: &mut Criterion) {
     for side in sides {
         let cam = Camera::orbit(&p, side, side);
         reset_peak();
-        let before = rss_kib();
+        let before = status_kib("VmRSS:");
         let t = Instant::now();
         let img = cpu.render(&m, &cam, &o).expect("render");
         let wall = t.elapsed();
-        let added = peak_kib().saturating_sub(before);
+        let added = status_kib("VmHWM:").saturating_sub(before);
         let s = img.stats;
         eprintln!(
             "render {side}^2: {:.1} ms, {:.2} M rays/s, samples/ray {:.2}, steps/ray {:.2}, \
