@@ -618,6 +618,9 @@ fn bench_json(backend: &str) -> Value {
     for s in v["stages"].as_array().unwrap() {
         assert!(s["per_s"].as_f64().unwrap() > 0.0, "{s}");
         assert_eq!(s["runs_ms"].as_array().unwrap().len(), 2, "{s}");
+        if cfg!(target_os = "linux") {
+            assert!(s["cpu_ms"].as_f64().is_some_and(|c| c >= 0.0), "{s}");
+        }
     }
     let render = &v["stages"][6];
     assert_eq!(render["items"], 24 * 16);

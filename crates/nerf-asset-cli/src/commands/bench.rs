@@ -67,6 +67,10 @@ pub struct StageFigure {
     pub per_s: f64,
     /// Median GPU time per call from timestamp queries (ms), where measured.
     pub gpu_ms: Option<f64>,
+    /// Process CPU time (user + system, all threads, a software GPU's included) per call,
+    /// averaged over the timed runs (ms; Linux only, 10 ms clock resolution). On a shared
+    /// machine this says what the work costs when wall time is inflated by other jobs.
+    pub cpu_ms: Option<f64>,
     /// Wall time of every timed repetition (ms).
     pub runs_ms: Vec<f64>,
 }
@@ -172,6 +176,7 @@ fn time_stage(
     f().with_context(|| format!("bench stage {stage}"))?;
     let mut runs = Vec::with_capacity(reps);
     let mut gpu = Vec::new();
+    let cpu0 = process_cpu();
     for _ in 0..reps {
         let t = Instant::now();
         let g = f().with_context(|| format!("bench stage {stage}"))?;
@@ -179,6 +184,10 @@ fn time_stage(
         gpu.extend(g.map(ms));
         tick();
     }
+    let cpu_ms = match (cpu0, process_cpu()) {
+        (Some(a), Some(b)) => Some(ms(b.saturating_sub(a)) / reps as f64),
+        _ => None,
+    };
     let wall_ms = median(&runs);
     Ok(StageFigure {
         stage,
@@ -187,8 +196,20 @@ fn time_stage(
         wall_ms,
         per_s: items as f64 / (wall_ms / 1e3).max(1e-12),
         gpu_ms: (!gpu.is_empty()).then(|| median(&gpu)),
+        cpu_ms,
         runs_ms: runs,
     })
+}
+
+/// User + system time of this process so far, from `/proc/self/stat` (fields 14 and 15, in
+/// clock ticks of 1/100 s, the Linux USER_HZ).
+fn process_cpu() -> Option<Duration> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The command name (field 2) may contain spaces: count fields after its closing paren.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+    Some(Duration::from_millis(ticks * 10))
 }
 
 /// A render returning the image and the GPU time of its passes, where measured.
@@ -290,12 +311,12 @@ fn table(r: &Report) -> String {
         r.reps
     );
     s += &format!(
-        "{:<14} {:>10} {:>7} {:>11} {:>14} {:>11}\n",
-        "stage", "items", "unit", "wall ms", "throughput", "gpu ms"
+        "{:<14} {:>10} {:>7} {:>11} {:>14} {:>11} {:>9}\n",
+        "stage", "items", "unit", "wall ms", "throughput", "gpu ms", "cpu ms"
     );
     for f in &r.stages {
         s += &format!(
-            "{:<14} {:>10} {:>7} {:>11.2} {:>14} {:>11}\n",
+            "{:<14} {:>10} {:>7} {:>11.2} {:>14} {:>11} {:>9}\n",
             f.stage,
             f.items,
             f.unit,
@@ -303,6 +324,9 @@ fn table(r: &Report) -> String {
             format!("{}{}/s", rate(f.per_s), f.unit),
             f.gpu_ms
                 .map(|g| format!("{g:.2}"))
+                .unwrap_or_else(|| "-".into()),
+            f.cpu_ms
+                .map(|c| format!("{c:.0}"))
                 .unwrap_or_else(|| "-".into())
         );
     }
@@ -414,6 +438,18 @@ mod tests {
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
         assert_eq!(median(&[]), 0.0);
+    }
+
+    #[test]
+    fn process_cpu_time_grows_with_work() {
+        let Some(a) = process_cpu() else { return };
+        let t = Instant::now();
+        let mut x = 0u64;
+        while t.elapsed() < Duration::from_millis(60) {
+            x = std::hint::black_box(x.wrapping_mul(31).wrapping_add(7));
+        }
+        let b = process_cpu().unwrap();
+        assert!(b >= a, "{a:?} -> {b:?}");
     }
 
     #[test]
