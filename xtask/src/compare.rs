@@ -109,7 +109,12 @@ fn binary_from(mut cmd: Command) -> Result<PathBuf> {
             let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) else {
                 continue;
             };
-            if v["reason"] == "compiler-artifact" && v["target"]["name"] == "nerf-asset" {
+            // `cargo test` also builds the binary's unit-test harness under the same target
+            // name: take the real binary only.
+            if v["reason"] == "compiler-artifact"
+                && v["target"]["name"] == "nerf-asset"
+                && v["profile"]["test"] == false
+            {
                 if let Some(p) = v["executable"].as_str() {
                     exe = Some(PathBuf::from(p));
                 }
