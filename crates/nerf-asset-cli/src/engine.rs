@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use nerf_asset::wgpu::{Wgpu, WgpuOptions};
-use nerf_asset_core::{Backend, Camera, Conventions, Image, Model, RenderOptions};
+use nerf_asset_core::{Backend, BackendError, Camera, Conventions, Image, Model, RenderOptions};
 use nerf_asset_cpu::Cpu;
 
 /// Which backend to run on.
@@ -88,9 +88,10 @@ macro_rules! with_backend {
 pub(crate) use with_backend;
 
 impl AnyBackend {
-    /// Resolves `choice`. `auto` takes wgpu on a hardware adapter; with only a software
-    /// adapter (lavapipe, llvmpipe) or none it takes the CPU backend, which is faster than a
-    /// software GPU, and says so.
+    /// Resolves `choice`. `auto` takes wgpu on a hardware adapter, or on the adapter
+    /// `NERF_ASSET_ADAPTER` names (even a software one: the user asked for it); with only a
+    /// software adapter (lavapipe, llvmpipe) or none it takes the CPU backend, which is faster
+    /// than a software GPU, and says so.
     pub fn pick(choice: BackendChoice) -> Result<(AnyBackend, Option<String>)> {
         match choice {
             BackendChoice::Cpu => Ok((AnyBackend::Cpu(Cpu::new()), None)),
@@ -99,7 +100,7 @@ impl AnyBackend {
                 Ok((AnyBackend::Wgpu(w), None))
             }
             BackendChoice::Auto => match open_wgpu() {
-                Ok(w) if w.adapter().device_type != "Cpu" => {
+                Ok(w) if w.adapter().device_type != "Cpu" || adapter_named() => {
                     let note = format!("auto: using wgpu on {}", w.adapter().describe());
                     Ok((AnyBackend::Wgpu(w), Some(note)))
                 }
@@ -112,7 +113,7 @@ impl AnyBackend {
                 )),
                 Err(e) => Ok((
                     AnyBackend::Cpu(Cpu::new()),
-                    Some(format!("auto: using the cpu backend: {e}")),
+                    Some(format!("auto: using the cpu backend: {}", flat(&e.to_string()))),
                 )),
             },
         }
@@ -121,31 +122,96 @@ impl AnyBackend {
     pub fn name(&self) -> String {
         with_backend!(self, b => b.name())
     }
+}
 
-    /// Prepares `model` for rendering.
-    pub fn prepare(self, model: &Model) -> Result<Engine> {
-        Ok(match self {
-            AnyBackend::Cpu(backend) => {
-                let model = backend
-                    .prepare(model)
-                    .context("preparing the model on the cpu")?;
-                Engine::Cpu {
-                    backend,
-                    model: Box::new(model),
-                }
+/// Whether `NERF_ASSET_ADAPTER` names an adapter.
+fn adapter_named() -> bool {
+    std::env::var("NERF_ASSET_ADAPTER").is_ok_and(|v| !v.is_empty())
+}
+
+/// One line: driver messages may span several.
+fn flat(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// The device fault in `e`'s chain (device lost, out of device memory, a device limit), if any.
+pub fn device_fault(e: &anyhow::Error) -> Option<&BackendError> {
+    e.chain().find_map(|c| {
+        let b =
+            c.downcast_ref::<BackendError>().or_else(|| match c
+                .downcast_ref::<nerf_asset_tools::error::ToolsError>()
+            {
+                Some(nerf_asset_tools::error::ToolsError::Backend(b)) => Some(b),
+                _ => None,
+            })?;
+        b.is_device_fault().then_some(b)
+    })
+}
+
+/// The one-line stderr note of an `auto` fallback, naming the adapter and the reason.
+fn fallback_note(adapter: &str, fault: &BackendError) -> String {
+    format!(
+        "note: auto: wgpu on {adapter} failed ({}); continuing on the cpu backend",
+        flat(&fault.to_string())
+    )
+}
+
+impl ComputeArgs {
+    /// Runs `work` on the chosen backend and returns its result and the backend that produced
+    /// it. With `--backend auto`, a device fault while on wgpu (device lost, out of device
+    /// memory, a device limit) prints one note and runs `work` again on the cpu; `work` must
+    /// therefore not have written outputs yet (commands write through `output::atomically`
+    /// after or inside it, so a failed first run leaves nothing).
+    pub fn run<T>(
+        &self,
+        mut work: impl FnMut(&AnyBackend) -> Result<T>,
+    ) -> Result<(T, AnyBackend)> {
+        let backend = self.backend()?;
+        match work(&backend) {
+            Ok(v) => Ok((v, backend)),
+            Err(e) => {
+                let adapter = match &backend {
+                    AnyBackend::Wgpu(w) if self.backend == BackendChoice::Auto => {
+                        w.adapter().describe()
+                    }
+                    _ => return Err(e),
+                };
+                let Some(fault) = device_fault(&e) else {
+                    return Err(e);
+                };
+                eprintln!("{}", fallback_note(&adapter, fault));
+                let cpu = AnyBackend::Cpu(Cpu::new());
+                let v = work(&cpu)?;
+                Ok((v, cpu))
             }
-            AnyBackend::Wgpu(backend) => {
-                let model = backend
-                    .prepare(model)
-                    .context("preparing the model on wgpu")?;
-                Engine::Wgpu { backend, model }
+        }
+    }
+
+    /// Prepares `model` on the chosen backend; with `auto`, a device fault (on prepare or on
+    /// any later render) moves the work to the cpu with one note.
+    pub fn engine<'m>(&self, model: &'m Model) -> Result<Engine<'m>> {
+        let auto = self.backend == BackendChoice::Auto;
+        let backend = self.backend()?;
+        let prepared = match Prepared::new(backend, model) {
+            Ok(p) => p,
+            Err((adapter, fault)) if auto && fault.is_device_fault() => {
+                eprintln!("{}", fallback_note(&adapter, &fault));
+                Prepared::cpu(model)?
             }
+            Err((_, fault)) => {
+                return Err(anyhow::Error::new(fault).context("preparing the model on wgpu"))
+            }
+        };
+        Ok(Engine {
+            prepared,
+            model,
+            auto,
         })
     }
 }
 
-/// A model prepared on the chosen backend.
-pub enum Engine {
+/// A model prepared on one backend.
+enum Prepared {
     Cpu {
         backend: Cpu,
         // Boxed: the CPU model is much larger than the wgpu handle.
@@ -157,32 +223,84 @@ pub enum Engine {
     },
 }
 
-impl Engine {
+impl Prepared {
+    fn cpu(model: &Model) -> Result<Prepared> {
+        let backend = Cpu::new();
+        let model = backend
+            .prepare(model)
+            .context("preparing the model on the cpu")?;
+        Ok(Prepared::Cpu {
+            backend,
+            model: Box::new(model),
+        })
+    }
+
+    /// The error comes with the adapter's description for the fallback note.
+    fn new(backend: AnyBackend, model: &Model) -> Result<Prepared, (String, BackendError)> {
+        match backend {
+            AnyBackend::Cpu(backend) => match backend.prepare(model) {
+                Ok(m) => Ok(Prepared::Cpu {
+                    backend,
+                    model: Box::new(m),
+                }),
+                Err(e) => Err((String::new(), e)),
+            },
+            AnyBackend::Wgpu(backend) => match backend.prepare(model) {
+                Ok(m) => Ok(Prepared::Wgpu { backend, model: m }),
+                Err(e) => Err((backend.adapter().describe(), e)),
+            },
+        }
+    }
+}
+
+/// A model prepared on the chosen backend, able to fall back to the cpu under `auto`.
+pub struct Engine<'m> {
+    prepared: Prepared,
+    model: &'m Model,
+    auto: bool,
+}
+
+impl Engine<'_> {
     pub fn name(&self) -> String {
-        match self {
-            Engine::Cpu { backend, .. } => backend.name(),
-            Engine::Wgpu { backend, .. } => backend.name(),
+        match &self.prepared {
+            Prepared::Cpu { backend, .. } => backend.name(),
+            Prepared::Wgpu { backend, .. } => backend.name(),
         }
     }
 
     /// Renders one frame; `progress(done, total)` may be called from worker threads (the
-    /// wgpu backend reports only the end).
+    /// wgpu backend reports only the end). Ctrl-C stops the CPU renderer between bands of
+    /// tiles ([`BackendError::Cancelled`]). Under `auto`, a device fault on wgpu prints one
+    /// note, re-prepares the model on the cpu and renders there (and every later frame).
     pub fn render(
-        &self,
+        &mut self,
         camera: &Camera,
         options: &RenderOptions,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Result<Image> {
-        match self {
-            Engine::Cpu { backend, model } => {
-                Ok(backend.render_with_progress(model, camera, options, progress)?)
+        crate::cancel::check()?;
+        let fault = match &self.prepared {
+            Prepared::Cpu { backend, model } => {
+                return Ok(backend.render_cancellable(
+                    model,
+                    camera,
+                    options,
+                    progress,
+                    crate::cancel::flag(),
+                )?)
             }
-            Engine::Wgpu { backend, model } => {
-                let image = backend.render(model, camera, options)?;
-                let tiles = nerf_asset_cpu::tile_count(camera.width, camera.height);
-                progress(tiles, tiles);
-                Ok(image)
-            }
-        }
+            Prepared::Wgpu { backend, model } => match backend.render(model, camera, options) {
+                Ok(image) => {
+                    let tiles = nerf_asset_cpu::tile_count(camera.width, camera.height);
+                    progress(tiles, tiles);
+                    return Ok(image);
+                }
+                Err(e) if self.auto && e.is_device_fault() => (backend.adapter().describe(), e),
+                Err(e) => return Err(e.into()),
+            },
+        };
+        eprintln!("{}", fallback_note(&fault.0, &fault.1));
+        self.prepared = Prepared::cpu(self.model)?;
+        self.render(camera, options, progress)
     }
 }

@@ -1,8 +1,9 @@
 //! `nerf-asset`: the command-line tool for glTF neural assets (ADOBE_nerf_asset).
 //!
 //! One module per command under `commands/`. Exit codes: 0 success, 1 validation errors found,
-//! 2 could not run. Every failure is one line on stderr naming the file and the field.
+//! 2 could not run, 130 interrupted by Ctrl-C. Every failure is one line on stderr naming the file and the field.
 
+mod cancel;
 mod commands;
 mod engine;
 mod exit;
@@ -15,12 +16,19 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     exit::install_panic_hook();
+    cancel::install();
     let cli = match commands::Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return exit::clap_error(e),
     };
     match commands::run(cli) {
         Ok(code) => code.into(),
+        Err(e) if cancel::is_interrupted(&e) => {
+            eprintln!(
+                "error: interrupted: stopped before writing any output (temporary files removed)"
+            );
+            ExitCode::from(cancel::EXIT_INTERRUPTED)
+        }
         Err(e) => exit::report(&e),
     }
 }

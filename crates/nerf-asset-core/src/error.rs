@@ -37,4 +37,21 @@ pub enum BackendError {
     InvalidInput(String),
     #[error("backend failure: {0}")]
     Other(String),
+    /// The caller's cancellation flag was set (e.g. Ctrl-C); the partial result was dropped.
+    #[error("cancelled")]
+    Cancelled,
+}
+
+impl BackendError {
+    /// Whether the failure is the device's rather than the input's (no adapter, device lost,
+    /// out of device memory, a device limit): the same work may succeed on another backend.
+    pub fn is_device_fault(&self) -> bool {
+        matches!(
+            self,
+            BackendError::NoAdapter(_)
+                | BackendError::DeviceLost(_)
+                | BackendError::OutOfMemory(_)
+                | BackendError::DeviceLimit { .. }
+        )
+    }
 }

@@ -130,7 +130,21 @@ impl Cpu {
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Result<Image, BackendError> {
         let fma = self.simd();
-        self.install(|| render::render(m, camera, options, progress, fma))
+        self.install(|| render::render(m, camera, options, progress, None, fma))
+    }
+
+    /// [`Cpu::render_with_progress`] that stops early once `cancel` is set (polled before each
+    /// band of [`TILE`]-pixel rows) and then fails with [`BackendError::Cancelled`].
+    pub fn render_cancellable(
+        &self,
+        m: &CpuModel,
+        camera: &Camera,
+        options: &RenderOptions,
+        progress: &(dyn Fn(usize, usize) + Sync),
+        cancel: &std::sync::atomic::AtomicBool,
+    ) -> Result<Image, BackendError> {
+        let fma = self.simd();
+        self.install(|| render::render(m, camera, options, progress, Some(cancel), fma))
     }
 }
 

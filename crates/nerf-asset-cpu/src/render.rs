@@ -6,7 +6,7 @@
 //! result is the per-ray definition exactly, independent of batching and thread count.
 //! Memory: per-thread scratch for one group of rays plus the output image.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use glam::Vec3;
 use nerf_asset_core::grid::{blend_unit, distance_value, occupied};
@@ -142,6 +142,7 @@ pub(crate) fn render(
     cam: &Camera,
     o: &RenderOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
+    cancel: Option<&AtomicBool>,
     fma: bool,
 ) -> Result<Image, BackendError> {
     let side = validate(cam, o)?;
@@ -182,6 +183,9 @@ pub(crate) fn render(
             .zip(depth.par_chunks_mut(w * band))
             .enumerate()
             .map_init(new_scratch, |scr, (bi, (rgba, depth))| {
+                if cancelled(cancel) {
+                    return RenderStats::default();
+                }
                 render_band(&job, scr, bi, rgba, Some(depth), &on_tile)
             })
             .reduce(RenderStats::default, sum_stats)
@@ -189,10 +193,16 @@ pub(crate) fn render(
         rgba.par_chunks_mut(w * band * 4)
             .enumerate()
             .map_init(new_scratch, |scr, (bi, rgba)| {
+                if cancelled(cancel) {
+                    return RenderStats::default();
+                }
                 render_band(&job, scr, bi, rgba, None, &on_tile)
             })
             .reduce(RenderStats::default, sum_stats)
     };
+    if cancelled(cancel) {
+        return Err(BackendError::Cancelled);
+    }
     Ok(Image {
         width: cam.width,
         height: cam.height,
@@ -200,6 +210,11 @@ pub(crate) fn render(
         depth: o.depth.then_some(depth),
         stats,
     })
+}
+
+/// Cancellation is polled once per band of tiles: bands not started are skipped.
+fn cancelled(cancel: Option<&AtomicBool>) -> bool {
+    cancel.is_some_and(|c| c.load(Ordering::Relaxed))
 }
 
 fn sum_stats(mut a: RenderStats, b: RenderStats) -> RenderStats {

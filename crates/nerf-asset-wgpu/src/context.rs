@@ -1,6 +1,14 @@
 //! Adapter discovery and the device: instance creation, the adapter's own limits, device-lost
 //! tracking and error scopes that turn wgpu errors into [`BackendError`]s instead of panics.
+//!
+//! Fault injection (for the reliability tests, available in every build): the environment
+//! variable `NERF_ASSET_TEST_LOSE_DEVICE=after-N-launches` (read when the device is created)
+//! or [`crate::Wgpu::lose_device_after_launches`] destroys the device with
+//! `wgpu::Device::destroy` just before kernel launch N + 1. That is wgpu's own device-loss
+//! path (the device-lost callback fires, later submissions fail), not a mock, so the error
+//! handling it exercises is the one a driver reset or an unplugged GPU reaches.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use nerf_asset_core::BackendError;
@@ -87,6 +95,24 @@ pub struct Gpu {
     lost: Arc<Mutex<Option<String>>>,
     /// Errors nobody captured in a scope (kept instead of wgpu's default panic).
     uncaptured: Arc<Mutex<Vec<String>>>,
+    /// Fault injection: launches left before the device is destroyed (`u64::MAX`: never).
+    lose_after: AtomicU64,
+}
+
+/// The environment variable of the device-loss fault injection (see the module docs).
+pub const LOSE_DEVICE_ENV: &str = "NERF_ASSET_TEST_LOSE_DEVICE";
+
+/// Parses `after-N-launches` (N >= 0); anything else is an error naming the variable.
+pub fn parse_lose_device(value: &str) -> Result<u64, BackendError> {
+    value
+        .strip_prefix("after-")
+        .and_then(|r| r.strip_suffix("-launches"))
+        .and_then(|n| n.parse::<u64>().ok())
+        .ok_or_else(|| {
+            BackendError::InvalidInput(format!(
+                "{LOSE_DEVICE_ENV}={value:?}: expected after-N-launches, e.g. after-1-launches"
+            ))
+        })
 }
 
 impl std::fmt::Debug for Gpu {
@@ -154,6 +180,10 @@ impl Gpu {
                 *l = Some(format!("{reason:?}: {msg}"));
             }
         });
+        let lose_after = match std::env::var(LOSE_DEVICE_ENV) {
+            Ok(v) if !v.is_empty() => parse_lose_device(&v)?,
+            _ => u64::MAX,
+        };
         let uncaptured = Arc::new(Mutex::new(Vec::new()));
         let unc = uncaptured.clone();
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
@@ -169,7 +199,36 @@ impl Gpu {
             timestamps,
             lost,
             uncaptured,
+            lose_after: AtomicU64::new(lose_after),
         })
+    }
+
+    /// Fault injection: destroy the device just before launch `n + 1` (see the module docs).
+    pub fn lose_device_after_launches(&self, n: u64) {
+        self.lose_after.store(n, Ordering::SeqCst);
+    }
+
+    /// Called by every kernel launch before it records work: counts down the fault
+    /// injection and destroys the device when it reaches zero.
+    pub fn before_launch(&self) {
+        let left = self.lose_after.load(Ordering::SeqCst);
+        if left == u64::MAX {
+            return;
+        }
+        if left == 0 {
+            if self.check_lost().is_ok() {
+                self.device.destroy();
+                // The callback normally runs inside destroy(); record the loss in any case
+                // so the next check reports it.
+                if let Ok(mut l) = self.lost.lock() {
+                    l.get_or_insert_with(|| {
+                        format!("destroyed by the {LOSE_DEVICE_ENV} fault injection")
+                    });
+                }
+            }
+            return;
+        }
+        self.lose_after.store(left - 1, Ordering::SeqCst);
     }
 
     /// Fails with [`BackendError::DeviceLost`] once the device is gone.

@@ -113,6 +113,13 @@ impl Wgpu {
         &self.shared.gpu.limits
     }
 
+    /// Fault injection for tests: the device is destroyed (`wgpu::Device::destroy`, wgpu's
+    /// real device-loss path) just before kernel launch `n + 1`, so later calls fail with
+    /// [`BackendError::DeviceLost`]. Same as `NERF_ASSET_TEST_LOSE_DEVICE=after-N-launches`.
+    pub fn lose_device_after_launches(&self, n: u64) {
+        self.shared.gpu.lose_device_after_launches(n);
+    }
+
     /// Whether GPU timestamp queries are available (see [`Wgpu::render_timed`]).
     pub fn has_timestamps(&self) -> bool {
         self.shared.gpu.timestamps

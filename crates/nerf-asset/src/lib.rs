@@ -78,6 +78,8 @@ pub struct Renderer {
     model: AnyModel,
     core: Model,
     note: String,
+    /// Chosen by `auto`: a device fault may move it to the CPU ([`Renderer::render_or_fall_back`]).
+    auto: bool,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -97,8 +99,18 @@ impl Renderer {
         conventions: &Conventions,
     ) -> Result<Renderer, Error> {
         let (backend, note) = AnyBackend::select(choice)?;
-        let mut r = Renderer::with_backend(backend, asset, conventions)?;
+        let mut r = match Renderer::with_backend(backend, asset, conventions) {
+            Err(Error::Backend(e)) if choice == BackendChoice::Auto && e.is_device_fault() => {
+                let mut r =
+                    Renderer::with_backend(AnyBackend::Cpu(cpu::Cpu::new()), asset, conventions)?;
+                r.note = format!("auto: wgpu failed to prepare the model ({e}); using the cpu");
+                r.auto = true;
+                return Ok(r);
+            }
+            r => r?,
+        };
         r.note = note;
+        r.auto = choice == BackendChoice::Auto;
         Ok(r)
     }
 
@@ -116,7 +128,36 @@ impl Renderer {
             model,
             core,
             note,
+            auto: false,
         })
+    }
+
+    /// Moves this renderer to the CPU backend after `fault` (a device fault on wgpu) when it
+    /// was chosen by `auto`; returns whether it did. The note then says why.
+    pub fn fall_back(&mut self, fault: &BackendError) -> Result<bool, BackendError> {
+        if !self.auto || self.kind() != BackendKind::Wgpu || !fault.is_device_fault() {
+            return Ok(false);
+        }
+        let adapter = self.backend.name();
+        let backend = AnyBackend::Cpu(cpu::Cpu::new());
+        self.model = backend.prepare(&self.core)?;
+        self.backend = backend;
+        self.note = format!("auto: {adapter} failed ({fault}); fell back to the cpu");
+        Ok(true)
+    }
+
+    /// [`Renderer::render`] that, for a renderer chosen by `auto`, answers a device fault
+    /// (device lost, out of device memory, a device limit) by moving to the CPU
+    /// ([`Renderer::fall_back`]) and rendering there. A `wgpu` or `cpu` choice is never moved.
+    pub fn render_or_fall_back(
+        &mut self,
+        camera: &Camera,
+        options: &RenderOptions,
+    ) -> Result<Image, BackendError> {
+        match self.render(camera, options) {
+            Err(e) if self.fall_back(&e)? => self.render(camera, options),
+            r => r,
+        }
     }
 
     /// Which backend runs, e.g. `wgpu: llvmpipe (Vulkan, ...) (auto: found an adapter)`.

@@ -68,7 +68,6 @@ pub fn run(args: &Args) -> Result<Status> {
     let document = common::load_document(&args.input)?;
     let mut doc = document;
     let index = common::node_position(&args.input, &doc, args.node)?;
-    let backend = args.compute.backend()?;
     let options = BakeOptions {
         density_shape: args.density_shape,
         distance_shape: args.distance_shape,
@@ -83,17 +82,19 @@ pub fn run(args: &Args) -> Result<Status> {
         });
     };
     let node_index = doc.nodes[index].node_index;
-    let (asset, report) = with_backend!(&backend, b => bake::bake(
-        b,
-        &doc.nodes[index].asset,
-        &conventions,
-        &options,
-        &mut on_progress,
-    ))
-    .with_context(|| format!("{}: node {node_index}", args.input.display()))?;
+    let ((asset, report), backend) = args.compute.run(|backend| {
+        with_backend!(backend, b => bake::bake(
+            b,
+            &doc.nodes[index].asset,
+            &conventions,
+            &options,
+            &mut on_progress,
+        ))
+        .with_context(|| format!("{}: node {node_index}", args.input.display()))
+    })?;
     bar.finish_and_clear();
     doc.nodes[index].asset = asset;
-    doc.write_path(&args.output)?;
+    output::atomically(&args.output, |tmp| Ok(doc.write_path(tmp)?))?;
     let nodes: usize = report.density_shape.iter().product();
     println!(
         "wrote {}: density {:?} (density_max {}, q_tau {}, {} occupied nodes) in {} ({}nodes/s), distance {:?} (distance_max {}) in {}; {} total on {}",

@@ -52,13 +52,14 @@ pub fn run(args: &Args) -> Result<Status> {
     let base = args.compute.conventions()?;
     let document = common::load_document(&args.file)?;
     let node = common::select_node(&args.file, &document, args.node)?;
-    let backend = args.compute.backend()?;
     let options = CalibrateOptions {
         samples: args.samples,
         seed: args.seed,
     };
-    let cal = with_backend!(&backend, b => calibrate::calibrate(b, &node.asset, &base, &options))
-        .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
+    let (cal, backend) = args.compute.run(|backend| {
+        with_backend!(backend, b => calibrate::calibrate(b, &node.asset, &base, &options))
+            .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))
+    })?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&cal)?);
     } else {

@@ -37,13 +37,14 @@ pub fn run(args: &Args) -> Result<Status> {
     let conventions = args.compute.conventions()?;
     let document = common::load_document(&args.file)?;
     let node = common::select_node(&args.file, &document, args.node)?;
-    let backend = args.compute.backend()?;
     let options = CheckOptions {
         samples: args.samples,
         seed: args.seed,
     };
-    let report = with_backend!(&backend, b => check_density::check_density(b, &node.asset, &conventions, &options))
-        .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
+    let (report, _backend) = args.compute.run(|backend| {
+        with_backend!(backend, b => check_density::check_density(b, &node.asset, &conventions, &options))
+            .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))
+    })?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

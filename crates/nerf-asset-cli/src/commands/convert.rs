@@ -32,7 +32,7 @@ pub fn run(args: &Args) -> Result<Status> {
     }
     output::check_writable(&args.output, &[&args.input], args.force)?;
     let document = common::load_document(&args.input)?;
-    document.write_path(&args.output)?;
+    output::atomically(&args.output, |tmp| Ok(document.write_path(tmp)?))?;
     let size = std::fs::metadata(&args.output)
         .map(|m| m.len())
         .unwrap_or(0);

@@ -49,20 +49,21 @@ pub fn run(args: &Args) -> Result<Status> {
     let node = common::select_node(&args.file, &document, args.node)?;
     let model = Model::new(&node.asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
-    let backend = args.compute.backend()?;
     let bar = progress::spinner("query");
-    let summary = output::atomically(&args.out, |tmp| {
-        with_backend!(&backend, b => {
-            let prepared = b.prepare(&model)?;
-            Ok(query_io::run_query(
-                b,
-                &model,
-                &prepared,
-                &args.points,
-                args.dirs.as_deref(),
-                tmp,
-                &mut |done| bar.set_position(done),
-            )?)
+    let (summary, backend) = args.compute.run(|backend| {
+        output::atomically(&args.out, |tmp| {
+            with_backend!(backend, b => {
+                let prepared = b.prepare(&model)?;
+                Ok(query_io::run_query(
+                    b,
+                    &model,
+                    &prepared,
+                    &args.points,
+                    args.dirs.as_deref(),
+                    tmp,
+                    &mut |done| bar.set_position(done),
+                )?)
+            })
         })
     })?;
     bar.finish_and_clear();

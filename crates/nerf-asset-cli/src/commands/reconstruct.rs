@@ -51,7 +51,6 @@ pub fn run(args: &Args) -> Result<Status> {
     let document = common::load_document(&args.file)?;
     let mut doc = document;
     let index = common::node_position(&args.file, &doc, args.node)?;
-    let backend = args.compute.backend()?;
     let options = ReconstructOptions {
         resolution: args.resolution,
         target_faces: args.target_faces,
@@ -67,17 +66,21 @@ pub fn run(args: &Args) -> Result<Status> {
             Stage::Simplify => "simplifying",
         });
     };
-    let tri = with_backend!(&backend, b => mesh::reconstruct_node(
-        b,
-        &mut doc,
-        index,
-        &conventions,
-        &options,
-        &mut on_progress,
-    ))?;
+    let (tri, backend) = args.compute.run(|backend| {
+        Ok(with_backend!(backend, b => mesh::reconstruct_node(
+            b,
+            &mut doc,
+            index,
+            &conventions,
+            &options,
+            &mut on_progress,
+        ))?)
+    })?;
     bar.finish_and_clear();
     match format {
-        MeshFormat::Gltf | MeshFormat::Glb => doc.write_path(&args.output)?,
+        MeshFormat::Gltf | MeshFormat::Glb => {
+            output::atomically(&args.output, |tmp| Ok(doc.write_path(tmp)?))?
+        }
         MeshFormat::Obj | MeshFormat::Ply => {
             output::atomically(&args.output, |tmp| {
                 Ok(mesh::write_output(&doc, index, &tri, tmp, None)?)

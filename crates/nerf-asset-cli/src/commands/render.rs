@@ -210,10 +210,14 @@ pub fn run(args: &Args) -> Result<Status> {
         }
         outputs.push(d.clone());
     }
-    if !matches!(sink, Sink::Frames) {
-        for o in &outputs {
-            output::check_writable(o, &[&args.file], args.force)?;
-        }
+    if let (Sink::Frames, Some(n)) = (&sink, args.turntable) {
+        // Every frame up front: a clash found after rendering half the frames wastes the work.
+        outputs = (0..n as usize)
+            .map(|i| frame_path(&args.output, i))
+            .collect::<Result<_>>()?;
+    }
+    for o in &outputs {
+        output::check_writable(o, &[&args.file], args.force)?;
     }
     if matches!(sink, Sink::Mp4) {
         ensure_ffmpeg()?;
@@ -225,7 +229,7 @@ pub fn run(args: &Args) -> Result<Status> {
     let conventions = args.compute.conventions()?;
     let model = Model::new(asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
-    let engine = args.compute.backend()?.prepare(&model)?;
+    let mut engine = args.compute.engine(&model)?;
 
     let mut options = RenderOptions::from_asset(asset);
     options.spp = args.spp;
@@ -275,6 +279,8 @@ pub fn run(args: &Args) -> Result<Status> {
     let mut mp4 = None;
     let mut render_time = Duration::ZERO;
     let mut warned = false;
+    // PNG outputs (frame, depth, numbered frames) appear together at the end, or not at all.
+    let mut staged = output::Staged::default();
     for (i, azim) in azimuths.iter().enumerate() {
         if let Some(a) = azim {
             request.azim = Some(*a);
@@ -297,12 +303,10 @@ pub fn run(args: &Args) -> Result<Status> {
         render_time += t.elapsed();
         stats.add(&image.stats);
         match sink {
-            Sink::Png => write_frame(&args.output, &image, args.alpha, depth)?,
+            Sink::Png => staged.write(&args.output, &encode_frame(&image, args.alpha, depth)?)?,
             Sink::Frames => {
-                let path = output::numbered(&args.output, i)
-                    .with_context(|| format!("{}: bad frame pattern", args.output.display()))?;
-                output::check_writable(&path, &[&args.file], args.force)?;
-                write_frame(&path, &image, args.alpha, depth)?;
+                let path = frame_path(&args.output, i)?;
+                staged.write(&path, &encode_frame(&image, args.alpha, depth)?)?;
             }
             Sink::Gif => gif_frames.push(image.rgba),
             Sink::Mp4 => {
@@ -320,8 +324,7 @@ pub fn run(args: &Args) -> Result<Status> {
         }
         if let (Some(path), Some(d)) = (&args.depth, &image.depth) {
             let gray = images::depth_to_gray(d, 0.0);
-            images::write_png(
-                path,
+            let png = images::encode_png(
                 FloatImage {
                     width: args.width,
                     height: args.height,
@@ -330,9 +333,11 @@ pub fn run(args: &Args) -> Result<Status> {
                 },
                 BitDepth::Sixteen,
             )?;
+            staged.write(path, &png)?;
         }
     }
     bar.finish_and_clear();
+    staged.publish()?;
     match sink {
         Sink::Gif => {
             let delay = (100 / args.fps).max(1) as u16;
@@ -373,7 +378,12 @@ pub fn turntable_azimuths(range: [f32; 2], n: u32) -> Vec<f32> {
         .collect()
 }
 
-fn write_frame(path: &Path, image: &Image, alpha: bool, depth: BitDepth) -> Result<()> {
+fn frame_path(pattern: &Path, i: usize) -> Result<PathBuf> {
+    output::numbered(pattern, i)
+        .with_context(|| format!("{}: bad frame pattern", pattern.display()))
+}
+
+fn encode_frame(image: &Image, alpha: bool, depth: BitDepth) -> Result<Vec<u8>> {
     let rgb;
     let (channels, data) = if alpha {
         (4, &image.rgba[..])
@@ -381,8 +391,7 @@ fn write_frame(path: &Path, image: &Image, alpha: bool, depth: BitDepth) -> Resu
         rgb = images::rgba_to_rgb(&image.rgba);
         (3, &rgb[..])
     };
-    images::write_png(
-        path,
+    Ok(images::encode_png(
         FloatImage {
             width: image.width,
             height: image.height,
@@ -390,8 +399,7 @@ fn write_frame(path: &Path, image: &Image, alpha: bool, depth: BitDepth) -> Resu
             data,
         },
         depth,
-    )
-    .with_context(|| format!("could not write {}", path.display()))
+    )?)
 }
 
 fn print_summary(
@@ -435,20 +443,26 @@ fn ensure_ffmpeg() -> Result<()> {
     }
 }
 
-/// Frames piped as raw RGB into ffmpeg, which writes a temporary file renamed at the end.
+/// Frames piped as raw RGB into ffmpeg, which writes a temporary file published at the end.
+/// Dropped before `finish` (an error, Ctrl-C), it stops ffmpeg and removes the file.
 struct Mp4Writer {
     child: std::process::Child,
-    tmp: PathBuf,
+    tmp: Option<output::Temp>,
     out: PathBuf,
+}
+
+impl Drop for Mp4Writer {
+    fn drop(&mut self) {
+        if self.tmp.is_some() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
 }
 
 impl Mp4Writer {
     fn start(out: &Path, width: u32, height: u32, fps: u32) -> Result<Mp4Writer> {
-        let dir = out
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let tmp = dir.join(format!(".nerf-asset-{}.tmp.mp4", std::process::id()));
+        let tmp = output::Temp::new(out);
         let child = std::process::Command::new("ffmpeg")
             .args([
                 "-hide_banner",
@@ -477,13 +491,13 @@ impl Mp4Writer {
                 "-c:v",
                 "libx264",
             ])
-            .arg(&tmp)
+            .arg(tmp.path())
             .stdin(std::process::Stdio::piped())
             .spawn()
             .context("could not start ffmpeg")?;
         Ok(Mp4Writer {
             child,
-            tmp,
+            tmp: Some(tmp),
             out: out.to_path_buf(),
         })
     }
@@ -512,11 +526,13 @@ impl Mp4Writer {
         drop(self.child.stdin.take());
         let status = self.child.wait().context("waiting for ffmpeg")?;
         if !status.success() {
-            let _ = std::fs::remove_file(&self.tmp);
             bail!("{}: ffmpeg failed ({status})", self.out.display());
         }
-        std::fs::rename(&self.tmp, &self.out)
-            .with_context(|| format!("could not write {}", self.out.display()))
+        crate::cancel::check()?;
+        match self.tmp.take() {
+            Some(tmp) => tmp.publish(),
+            None => Ok(()),
+        }
     }
 }
 

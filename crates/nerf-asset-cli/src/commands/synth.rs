@@ -47,7 +47,6 @@ pub fn run(args: &Args) -> Result<Status> {
     let spec = SynthSpec::new(kind, args.full)
         .with_seed(args.seed)
         .with_conventions(args.compute.conventions()?);
-    let backend = args.compute.backend()?;
     let bar = progress::bar(0, "bake");
     let mut on_progress = |p: BakeProgress| {
         bar.set_length(p.total);
@@ -57,10 +56,12 @@ pub fn run(args: &Args) -> Result<Status> {
             BakeStage::Distance => "distance transform",
         });
     };
-    let (asset, report) =
-        with_backend!(&backend, b => synth::synthesize(b, &spec, &mut on_progress))?;
+    let ((asset, report), backend) = args.compute.run(|backend| {
+        Ok(with_backend!(backend, b => synth::synthesize(b, &spec, &mut on_progress))?)
+    })?;
     bar.finish_and_clear();
-    Document::from_asset(asset).write_path(&args.output)?;
+    let doc = Document::from_asset(asset);
+    output::atomically(&args.output, |tmp| Ok(doc.write_path(tmp)?))?;
     let size = std::fs::metadata(&args.output)
         .map(|m| m.len())
         .unwrap_or(0);
