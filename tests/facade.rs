@@ -66,7 +66,7 @@ fn auto_falls_back_to_the_cpu_when_the_device_is_lost() {
     let AnyBackend::Wgpu(w) = r.backend() else {
         panic!("an adapter exists but auto chose {}", r.describe());
     };
-    w.lose_device_after_launches(0);
+    w.lose_device_after_ops(0);
     // Plain render: the typed error, and the renderer stays on wgpu.
     let e = r.render(&cam, &options).unwrap_err();
     assert!(matches!(e, nerf_asset::BackendError::DeviceLost(_)), "{e}");
@@ -87,7 +87,7 @@ fn auto_falls_back_to_the_cpu_when_the_device_is_lost() {
     let AnyBackend::Wgpu(w) = w2.backend() else {
         unreachable!()
     };
-    w.lose_device_after_launches(0);
+    w.lose_device_after_ops(0);
     let mut w2 = w2;
     assert!(w2.render_or_fall_back(&cam, &options).is_err());
     assert_eq!(w2.kind(), BackendKind::Wgpu);

@@ -2,7 +2,7 @@
 //! errors or, under `--backend auto`, a CPU fallback; outputs are atomic and never clobbered;
 //! Ctrl-C leaves nothing behind; a 200-frame turntable keeps resident memory flat.
 //!
-//! Device loss is injected with `NERF_ASSET_TEST_LOSE_DEVICE=after-N-launches`, which calls
+//! Device loss is injected with `NERF_ASSET_TEST_LOSE_DEVICE=after-N-ops`, which calls
 //! `wgpu::Device::destroy` (wgpu's real device-loss path, see nerf-asset-wgpu's context.rs).
 //! Tests that need a wgpu adapter skip with one loud line when none exists, unless
 //! `NERF_ASSET_REQUIRE_GPU=1` (the rule of tests/gpu.rs).
@@ -151,7 +151,8 @@ fn device_lost_mid_render_is_typed_and_auto_falls_back() {
     let dir = tempfile::tempdir().unwrap();
     let lose = [
         ("NERF_ASSET_ADAPTER", adapter.as_str()),
-        ("NERF_ASSET_TEST_LOSE_DEVICE", "after-0-launches"),
+        // Preparing takes 2 operations: the device goes inside the first render.
+        ("NERF_ASSET_TEST_LOSE_DEVICE", "after-2-ops"),
     ];
     // --backend wgpu: typed error, exit 2, no output; a pre-existing output (with --force)
     // stays byte-identical.
@@ -166,11 +167,11 @@ fn device_lost_mid_render_is_typed_and_auto_falls_back() {
     assert_eq!(std::fs::read(&target).unwrap(), b"precious");
     assert_eq!(listing(dir.path()), ["frame.png"]);
 
-    // A turntable losing its device on frame 3 leaves no frames at all.
+    // A turntable losing its device after its first frames leaves no frames at all.
     let frames = dir.path().join("t_%02d.png");
     let after2 = [
         ("NERF_ASSET_ADAPTER", adapter.as_str()),
-        ("NERF_ASSET_TEST_LOSE_DEVICE", "after-2-launches"),
+        ("NERF_ASSET_TEST_LOSE_DEVICE", "after-12-ops"),
     ];
     let out = run(
         &render_args(&frames, 8, "wgpu", &["--turntable", "4"]),
@@ -337,16 +338,31 @@ fn ctrl_c_stops_a_long_render_and_leaves_nothing() {
     );
 }
 
-/// Renders a 200-frame 8 x 8 turntable in one process and samples its resident memory once
-/// 20 frames are done (warm) and from frame 180 on (end), by watching the frames' temporary
-/// files appear. Returns (warm KiB, end KiB).
-fn soak(backend: &str, env: &[(&str, &str)]) -> (u64, u64) {
+/// What a soak measured: medians of resident memory over two windows of frames (medians, so
+/// a transient spike of the driver's allocator is not mistaken for growth) and the peak.
+struct Soak {
+    warm_kib: u64,
+    end_kib: u64,
+    peak_kib: u64,
+    samples: usize,
+}
+
+fn median(mut v: Vec<u64>) -> Option<u64> {
+    v.sort_unstable();
+    v.get(v.len() / 2).copied()
+}
+
+/// Renders a 200-frame 8 x 8 turntable in one process and samples its resident memory
+/// (VmRSS) every few milliseconds, attributing each sample to the frames done so far by
+/// counting the frames' temporary files: the warm window is frames 20..40, the end window
+/// frames 180..200.
+fn soak(backend: &str, env: &[(&str, &str)]) -> Soak {
     const FRAMES: usize = 200;
     let dir = tempfile::tempdir().unwrap();
     let pattern = dir.path().join("f_%04d.png");
     let turntable = FRAMES.to_string();
-    // 8 x 8: per-frame costs (allocations, launches, encoding) are what could leak, and the
-    // CPU backend in a test build stays under a minute for 200 frames.
+    // 8 x 8: per-frame costs (allocations, launches, encoding) are what could leak, and a
+    // test build stays under a minute for 200 frames on either backend.
     let args = render_args(&pattern, 8, backend, &["--turntable", &turntable]);
     let mut child = command(&args, env)
         .stdout(Stdio::null())
@@ -354,16 +370,17 @@ fn soak(backend: &str, env: &[(&str, &str)]) -> (u64, u64) {
         .spawn()
         .unwrap();
     let pid = child.id();
-    let (mut warm, mut end) = (None, None);
+    let (mut warm, mut end, mut peak, mut samples) = (Vec::new(), Vec::new(), 0, 0);
     let deadline = Instant::now() + Duration::from_secs(300);
     while child.try_wait().unwrap().is_none() && Instant::now() < deadline {
         let done = std::fs::read_dir(dir.path()).map_or(0, |d| d.count());
         if let Some(rss) = rss_kib(pid) {
-            if done >= 20 && warm.is_none() {
-                warm = Some(rss);
-            }
-            if done >= 180 {
-                end = Some(end.unwrap_or(0).max(rss));
+            samples += 1;
+            peak = peak.max(rss);
+            match done {
+                20..40 => warm.push(rss),
+                180.. => end.push(rss),
+                _ => {}
             }
         }
         std::thread::sleep(Duration::from_millis(2));
@@ -375,23 +392,26 @@ fn soak(backend: &str, env: &[(&str, &str)]) -> (u64, u64) {
         String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(listing(dir.path()).len(), FRAMES);
-    (
-        warm.expect("sampled after warm-up"),
-        end.expect("sampled near the end (the run was too fast to sample)"),
-    )
+    Soak {
+        warm_kib: median(warm).expect("sampled frames 20..40"),
+        end_kib: median(end).expect("sampled frames 180..200 (the run was too fast to sample)"),
+        peak_kib: peak,
+        samples,
+    }
 }
 
-/// Resident memory may grow by less than this over 180 frames.
+/// The median resident memory of frames 180..200 may exceed that of frames 20..40 by less.
 const SOAK_BOUND_KIB: u64 = 16 * 1024;
 
-fn check_soak(what: &str, (warm, end): (u64, u64)) {
-    let growth = end.saturating_sub(warm);
+fn check_soak(what: &str, s: Soak) {
+    let growth = s.end_kib.saturating_sub(s.warm_kib);
     eprintln!(
-        "soak {what}: RSS after 20 frames {warm} KiB, max over frames 180..200 {end} KiB, growth {growth} KiB (bound {SOAK_BOUND_KIB} KiB)"
+        "soak {what}: median RSS frames 20..40 {} KiB, frames 180..200 {} KiB, growth {growth} KiB (bound {SOAK_BOUND_KIB} KiB); peak {} KiB; {} samples",
+        s.warm_kib, s.end_kib, s.peak_kib, s.samples
     );
     assert!(
         growth < SOAK_BOUND_KIB,
-        "{what}: resident memory grew by {growth} KiB over 180 frames"
+        "{what}: resident memory grew by {growth} KiB over 160 frames"
     );
 }
 
@@ -400,31 +420,10 @@ fn soak_turntable_keeps_memory_flat_on_cpu() {
     check_soak("cpu", soak("cpu", &[]));
 }
 
-/// Adapters (name substring) on which the wgpu soak is measured and printed but not asserted,
-/// and why. Data, not `#[ignore]`: every other adapter is held to [`SOAK_BOUND_KIB`].
-const SOAK_KNOWN_PROBLEMS: &[(&str, &str)] = &[(
-    "llvmpipe",
-    "RSS grows ~1.1 MiB per kernel launch on llvmpipe/lavapipe (Mesa 22.3.6), the same at 8x8 \
-     and 32x32 and with LP_NUM_THREADS=0; not yet attributed to wgpu-core, lavapipe or the \
-     per-launch buffers of nerf-asset-wgpu's dispatch (BENCHMARKS.md, Soak)",
-)];
-
 #[test]
 fn soak_turntable_keeps_memory_flat_on_wgpu() {
     let Some(adapter) = wgpu_adapter("soak_turntable_keeps_memory_flat_on_wgpu") else {
         return;
     };
-    let what = format!("wgpu ({adapter})");
-    let (warm, end) = soak("wgpu", &[]);
-    if let Some((_, why)) = SOAK_KNOWN_PROBLEMS
-        .iter()
-        .find(|(name, _)| adapter.contains(name))
-    {
-        eprintln!(
-            "KNOWN PROBLEM soak {what}: RSS after 20 frames {warm} KiB, max over frames 180..200 {end} KiB, growth {} KiB, not asserted: {why}",
-            end.saturating_sub(warm)
-        );
-        return;
-    }
-    check_soak(&what, (warm, end));
+    check_soak(&format!("wgpu ({adapter})"), soak("wgpu", &[]));
 }

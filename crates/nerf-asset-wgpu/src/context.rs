@@ -2,11 +2,13 @@
 //! tracking and error scopes that turn wgpu errors into [`BackendError`]s instead of panics.
 //!
 //! Fault injection (for the reliability tests, available in every build): the environment
-//! variable `NERF_ASSET_TEST_LOSE_DEVICE=after-N-launches` (read when the device is created)
-//! or [`crate::Wgpu::lose_device_after_launches`] destroys the device with
-//! `wgpu::Device::destroy` just before kernel launch N + 1. That is wgpu's own device-loss
-//! path (the device-lost callback fires, later submissions fail), not a mock, so the error
-//! handling it exercises is the one a driver reset or an unplugged GPU reaches.
+//! variable `NERF_ASSET_TEST_LOSE_DEVICE=after-N-ops` (read when the device is created) or
+//! [`crate::Wgpu::lose_device_after_ops`] destroys the device with `wgpu::Device::destroy`
+//! just before GPU operation N + 1, an operation being one [`Gpu::scoped`] piece of work
+//! (shader compile, model upload, pipeline, buffer allocation, kernel submission; preparing a
+//! model takes 2, so `after-2-ops` loses the device inside the first render). That is wgpu's
+//! own device-loss path (later submissions fail, the device-lost callback fires), not a mock,
+//! so the error handling it exercises is the one a driver reset or an unplugged GPU reaches.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -95,22 +97,22 @@ pub struct Gpu {
     lost: Arc<Mutex<Option<String>>>,
     /// Errors nobody captured in a scope (kept instead of wgpu's default panic).
     uncaptured: Arc<Mutex<Vec<String>>>,
-    /// Fault injection: launches left before the device is destroyed (`u64::MAX`: never).
+    /// Fault injection: operations left before the device is destroyed (`u64::MAX`: never).
     lose_after: AtomicU64,
 }
 
 /// The environment variable of the device-loss fault injection (see the module docs).
 pub const LOSE_DEVICE_ENV: &str = "NERF_ASSET_TEST_LOSE_DEVICE";
 
-/// Parses `after-N-launches` (N >= 0); anything else is an error naming the variable.
+/// Parses `after-N-ops` (N >= 0); anything else is an error naming the variable.
 pub fn parse_lose_device(value: &str) -> Result<u64, BackendError> {
     value
         .strip_prefix("after-")
-        .and_then(|r| r.strip_suffix("-launches"))
+        .and_then(|r| r.strip_suffix("-ops"))
         .and_then(|n| n.parse::<u64>().ok())
         .ok_or_else(|| {
             BackendError::InvalidInput(format!(
-                "{LOSE_DEVICE_ENV}={value:?}: expected after-N-launches, e.g. after-1-launches"
+                "{LOSE_DEVICE_ENV}={value:?}: expected after-N-ops, e.g. after-2-ops"
             ))
         })
 }
@@ -203,14 +205,14 @@ impl Gpu {
         })
     }
 
-    /// Fault injection: destroy the device just before launch `n + 1` (see the module docs).
-    pub fn lose_device_after_launches(&self, n: u64) {
+    /// Fault injection: destroy the device just before operation `n + 1` (see the module docs).
+    pub fn lose_device_after_ops(&self, n: u64) {
         self.lose_after.store(n, Ordering::SeqCst);
     }
 
-    /// Called by every kernel launch before it records work: counts down the fault
-    /// injection and destroys the device when it reaches zero.
-    pub fn before_launch(&self) {
+    /// Counts down the fault injection at the start of every [`Gpu::scoped`] operation and
+    /// destroys the device when it reaches zero.
+    fn inject_fault(&self, what: &str) {
         let left = self.lose_after.load(Ordering::SeqCst);
         if left == u64::MAX {
             return;
@@ -218,11 +220,11 @@ impl Gpu {
         if left == 0 {
             if self.check_lost().is_ok() {
                 self.device.destroy();
-                // The callback normally runs inside destroy(); record the loss in any case
-                // so the next check reports it.
+                // wgpu runs the device-lost callback later (on a poll, if at all on some
+                // backends); record the loss now so the very next check reports it.
                 if let Ok(mut l) = self.lost.lock() {
                     l.get_or_insert_with(|| {
-                        format!("destroyed by the {LOSE_DEVICE_ENV} fault injection")
+                        format!("destroyed by the {LOSE_DEVICE_ENV} fault injection before {what}")
                     });
                 }
             }
@@ -245,6 +247,7 @@ impl Gpu {
     /// Runs `f` inside out-of-memory and validation error scopes; an error becomes a
     /// [`BackendError`] naming `what`.
     pub fn scoped<T>(&self, what: &str, f: impl FnOnce() -> T) -> Result<T, BackendError> {
+        self.inject_fault(what);
         self.check_lost()?;
         let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);

@@ -90,7 +90,6 @@ pub fn launch(
     let shared = &m.shared;
     let gpu = &shared.gpu;
     let device = &gpu.device;
-    gpu.before_launch();
     let pipeline = m.kernels.pipeline(gpu, &shared.layouts, stage)?;
     let (gx, gy) = grid(job.count, gpu.limits.max_compute_workgroups_per_dimension);
     let what = stage.entry();

@@ -120,10 +120,11 @@ impl Wgpu {
     }
 
     /// Fault injection for tests: the device is destroyed (`wgpu::Device::destroy`, wgpu's
-    /// real device-loss path) just before kernel launch `n + 1`, so later calls fail with
-    /// [`BackendError::DeviceLost`]. Same as `NERF_ASSET_TEST_LOSE_DEVICE=after-N-launches`.
-    pub fn lose_device_after_launches(&self, n: u64) {
-        self.shared.gpu.lose_device_after_launches(n);
+    /// real device-loss path) just before GPU operation `n + 1` (see [`context`]), so later
+    /// calls fail with [`BackendError::DeviceLost`]. Same as
+    /// `NERF_ASSET_TEST_LOSE_DEVICE=after-N-ops`.
+    pub fn lose_device_after_ops(&self, n: u64) {
+        self.shared.gpu.lose_device_after_ops(n);
     }
 
     /// Whether GPU timestamp queries are available (see [`Wgpu::render_timed`]).
