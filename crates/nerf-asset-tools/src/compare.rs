@@ -517,9 +517,12 @@ pub fn compare_files<A: Backend, B: Backend>(
             source,
         })?;
         let p = out.join("report.json");
-        std::fs::write(&p, report.to_json()).map_err(|source| ToolsError::Io {
-            path: p.display().to_string(),
-            source,
+        // Atomic (temporary file, fsync, rename): a failed run never leaves half a report.
+        crate::images::write_atomic(&p, report.to_json().as_bytes()).map_err(|e| {
+            ToolsError::Io {
+                path: p.display().to_string(),
+                source: std::io::Error::other(e.to_string()),
+            }
         })?;
     }
     Ok(report)
