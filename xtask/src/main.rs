@@ -4,11 +4,13 @@
 //! - `compare [--fixtures DIR] [--out DIR] [--backend-a cpu --backend-b wgpu]`: the stage-by-stage
 //!   backend comparison, run through the CLI's `compare` command;
 //! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
+//! - `fuzz --seconds N [--target T]`: each cargo-fuzz target for N seconds, seeded from fixtures/;
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
 //! drives them.
 
 mod compare;
+mod fuzz;
 mod gen_fixtures;
 mod test;
 
@@ -32,6 +34,8 @@ enum Task {
     Compare(compare::Args),
     /// Everything CI runs: prerequisites, fixture check, workspace tests, backend comparison.
     Test(test::Args),
+    /// Each cargo-fuzz target for N seconds (nightly), corpus seeded from fixtures/.
+    Fuzz(fuzz::Args),
 }
 
 /// The workspace root (the xtask lives one level below it).
@@ -48,6 +52,7 @@ fn main() -> ExitCode {
         Task::GenFixtures(a) => gen_fixtures::run(&a),
         Task::Compare(a) => compare::run(&a),
         Task::Test(a) => test::run(&a),
+        Task::Fuzz(a) => fuzz::run(&a),
     };
     match result {
         Ok(code) => code,
