@@ -59,5 +59,14 @@ pub fn is_interrupted(e: &anyhow::Error) -> bool {
                 c.downcast_ref::<nerf_asset_core::BackendError>(),
                 Some(nerf_asset_core::BackendError::Cancelled)
             )
+            || matches!(
+                c.downcast_ref::<nerf_asset_tools::ToolsError>(),
+                Some(
+                    nerf_asset_tools::ToolsError::Cancelled
+                        | nerf_asset_tools::ToolsError::Backend(
+                            nerf_asset_core::BackendError::Cancelled
+                        )
+                )
+            )
     })
 }

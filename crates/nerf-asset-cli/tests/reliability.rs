@@ -292,16 +292,10 @@ fn rss_kib(pid: u32) -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-#[test]
-fn ctrl_c_stops_a_long_render_and_leaves_nothing() {
-    let dir = tempfile::tempdir().unwrap();
-    let target = dir.path().join("big.png");
-    // A tall narrow image: many bands of 16 rows, each a fraction of a second, so the
-    // renderer notices the flag soon; uninterrupted it takes well over 2 s in a test build.
-    let mut args = render_args(&target, 16, "cpu", &[]);
-    let h = args.iter().position(|a| a == "--height").unwrap() + 1;
-    args[h] = "4096".into();
-    let mut child = command(&args, &[])
+/// Starts `args`, sends SIGINT after 0.5 s and checks the interrupted exit: code 130, one
+/// line `error: interrupted`, within 5 s of the signal, and nothing left in `dir`.
+fn assert_interrupted_cleanly(what: &str, args: &[OsString], dir: &Path) {
+    let mut child = command(args, &[])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -311,7 +305,7 @@ fn ctrl_c_stops_a_long_render_and_leaves_nothing() {
     std::thread::sleep(Duration::from_millis(500));
     assert!(
         child.try_wait().unwrap().is_none(),
-        "the render finished in 0.5 s: make it bigger"
+        "{what} finished in 0.5 s: make it bigger"
     );
     let sent = Instant::now();
     let kill = Command::new("kill")
@@ -322,20 +316,52 @@ fn ctrl_c_stops_a_long_render_and_leaves_nothing() {
     let out = child.wait_with_output().unwrap();
     let took = sent.elapsed();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "stderr: {stderr}");
+    assert_eq!(out.status.code(), Some(130), "{what}: stderr: {stderr}");
     let lines: Vec<&str> = stderr.lines().collect();
-    assert_eq!(lines.len(), 1, "{stderr:?}");
-    assert!(lines[0].starts_with("error: interrupted"), "{stderr:?}");
+    assert_eq!(lines.len(), 1, "{what}: {stderr:?}");
+    assert!(
+        lines[0].starts_with("error: interrupted"),
+        "{what}: {stderr:?}"
+    );
     assert!(
         took < Duration::from_secs(5),
-        "exit took {took:?} after SIGINT"
+        "{what}: exit took {took:?} after SIGINT"
     );
-    assert!(listing(dir.path()).is_empty(), "{:?}", listing(dir.path()));
+    assert!(listing(dir).is_empty(), "{what}: {:?}", listing(dir));
     eprintln!(
-        "ctrl-c: exit 130 {:.0} ms after SIGINT ({:.0} ms after start)",
+        "ctrl-c during {what}: exit 130 {:.0} ms after SIGINT ({:.0} ms after start)",
         took.as_secs_f64() * 1e3,
         started.elapsed().as_secs_f64() * 1e3
     );
+}
+
+#[test]
+fn ctrl_c_stops_a_long_render_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("big.png");
+    // A tall narrow image: many bands of 16 rows, each a fraction of a second, so the
+    // renderer notices the flag soon; uninterrupted it takes well over 2 s in a test build.
+    let mut args = render_args(&target, 16, "cpu", &[]);
+    let h = args.iter().position(|a| a == "--height").unwrap() + 1;
+    args[h] = "4096".into();
+    assert_interrupted_cleanly("render", &args, dir.path());
+}
+
+#[test]
+fn ctrl_c_stops_a_long_bake_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    // 192^3 density nodes: many chunks of 2^18, each polled; seconds uninterrupted.
+    let args: Vec<OsString> = vec![
+        "bake".into(),
+        fixture("valid/random-small.gltf").into(),
+        "-o".into(),
+        dir.path().join("baked.gltf").into(),
+        "--density-shape".into(),
+        "192".into(),
+        "--backend".into(),
+        "cpu".into(),
+    ];
+    assert_interrupted_cleanly("bake", &args, dir.path());
 }
 
 /// What a soak measured: medians of resident memory over two windows of frames (medians, so

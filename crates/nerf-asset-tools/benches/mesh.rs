@@ -66,6 +66,7 @@ fn time_full_sphere(cpu: &Cpu) {
     let options = BakeOptions {
         density_shape: Some([128; 3]),
         distance_shape: Some([32; 3]),
+        cancel: None,
     };
     let (asset, _) = bake(cpu, &asset, &spec.conventions, &options, &mut |_| {}).unwrap();
     let model = Model::new(&asset, &spec.conventions).unwrap();

@@ -19,6 +19,8 @@ use nerf_asset_core::model::q_tau;
 use nerf_asset_core::reference::grid_index;
 use nerf_asset_core::{Backend, Conventions, GridAlign, GridOrder, Model, Vec3};
 use nerf_asset_format::{Asset, Grid};
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use rayon::prelude::*;
 
 use crate::edt;
@@ -28,10 +30,13 @@ use crate::error::ToolsError;
 const CHUNK: usize = 1 << 18;
 
 /// Overrides of a bake; `None` keeps the asset's shape.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct BakeOptions {
     pub density_shape: Option<[usize; 3]>,
     pub distance_shape: Option<[usize; 3]>,
+    /// Polled between chunks of density nodes: once set, the bake stops with
+    /// [`ToolsError::Cancelled`] (the CLI's Ctrl-C flag is a `static`).
+    pub cancel: Option<&'static AtomicBool>,
 }
 
 /// Which part of a bake a progress report is about.
@@ -173,6 +178,7 @@ pub fn density_values<B: Backend>(
     prepared: &B::Model,
     model: &Model,
     shape: [usize; 3],
+    cancel: Option<&AtomicBool>,
     progress: &mut dyn FnMut(BakeProgress),
 ) -> Result<Vec<f32>, ToolsError> {
     let lattice = NodeLattice::new(model, shape);
@@ -182,6 +188,9 @@ pub fn density_values<B: Backend>(
     let mut pts = Vec::with_capacity(CHUNK.min(total));
     let mut start = 0;
     while start < total {
+        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return Err(ToolsError::Cancelled);
+        }
         let end = (start + CHUNK).min(total);
         pts.clear();
         (start..end)
@@ -328,7 +337,14 @@ pub fn bake<B: Backend>(
     let model = Model::new(asset, conventions)?;
     let prepared = backend.prepare(&model)?;
     let t0 = Instant::now();
-    let values = density_values(backend, &prepared, &model, density_shape, progress)?;
+    let values = density_values(
+        backend,
+        &prepared,
+        &model,
+        density_shape,
+        options.cancel,
+        progress,
+    )?;
     let mut density = quantize_density(&values)?;
     drop(values);
     density.shape = density_shape;
@@ -419,7 +435,7 @@ mod tests {
         let model = Model::new(&asset, &spec.conventions).unwrap();
         let prepared = cpu.prepare(&model).unwrap();
         let shape = [9, 7, 5];
-        let ours = density_values(&cpu, &prepared, &model, shape, &mut |_| {}).unwrap();
+        let ours = density_values(&cpu, &prepared, &model, shape, None, &mut |_| {}).unwrap();
         let theirs = cpu.density_nodes(&prepared, shape).unwrap();
         for (a, b) in ours.iter().zip(&theirs) {
             assert!((a - b).abs() <= 1e-4 + 1e-4 * a.abs(), "{a} vs {b}");
@@ -502,6 +518,7 @@ mod tests {
         let opts = BakeOptions {
             density_shape: Some([10, 11, 12]),
             distance_shape: Some([3, 4, 5]),
+            cancel: None,
         };
         let (out, report) =
             bake(&cpu, &asset, &spec.conventions, &opts, &mut |_| calls += 1).unwrap();
@@ -516,7 +533,18 @@ mod tests {
         let bad = BakeOptions {
             density_shape: Some([0, 4, 4]),
             distance_shape: None,
+            cancel: None,
         };
+        assert!(bake(&cpu, &asset, &spec.conventions, &bad, &mut |_| {}).is_err());
+        static STOP: AtomicBool = AtomicBool::new(true);
+        let stopped = BakeOptions {
+            cancel: Some(&STOP),
+            ..opts
+        };
+        assert!(matches!(
+            bake(&cpu, &asset, &spec.conventions, &stopped, &mut |_| {}),
+            Err(ToolsError::Cancelled)
+        ));
         assert!(bake(&cpu, &asset, &spec.conventions, &bad, &mut |_| {}).is_err());
     }
 }

@@ -15,6 +15,9 @@ pub enum ToolsError {
     /// A synthetic shape or option that cannot be built.
     #[error("invalid synthetic asset parameters: {0}")]
     Synth(String),
+    /// The caller's cancel flag was set (Ctrl-C in the CLI).
+    #[error("cancelled")]
+    Cancelled,
     /// A bake option or asset field that cannot be baked.
     #[error("cannot bake: {0}")]
     Bake(String),

@@ -71,6 +71,7 @@ pub fn run(args: &Args) -> Result<Status> {
     let options = BakeOptions {
         density_shape: args.density_shape,
         distance_shape: args.distance_shape,
+        cancel: Some(crate::cancel::flag()),
     };
     let bar = progress::bar(0, "bake");
     let mut on_progress = |p: BakeProgress| {
