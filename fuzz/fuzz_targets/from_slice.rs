@@ -10,7 +10,10 @@ fuzz_target!(|data: &[u8]| {
     match Document::from_slice(data, &limits) {
         Ok(loaded) => {
             // Whatever loads can be written and read back.
-            let bytes = loaded.document.to_gltf_bytes().expect("a loaded document writes");
+            let bytes = loaded
+                .document
+                .to_gltf_bytes()
+                .expect("a loaded document writes");
             Document::from_slice(&bytes, &Limits::default()).expect("written bytes load");
         }
         Err(e) => {

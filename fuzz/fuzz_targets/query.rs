@@ -18,24 +18,29 @@ fuzz_target!(|data: &[u8]| {
         grid_mode: GridMode::Tcnn,
         ..Conventions::default()
     };
-    let conventions = if data.len() % 2 == 0 { Conventions::default() } else { alt };
+    let conventions = if data.len() % 2 == 0 {
+        Conventions::default()
+    } else {
+        alt
+    };
     let cpu = Cpu::new();
+    // Sound inputs must be answered; hostile ones (NaN, infinite, huge points; zero, NaN,
+    // denormal directions) may be refused with an error, never with a panic.
     let pts = [
         Vec3::ZERO,
         Vec3::splat(-1.0),
         Vec3::splat(1.0),
         Vec3::new(0.3, -0.7, 0.9),
+    ];
+    let dirs = [Vec3::X, Vec3::NEG_Z, Vec3::ONE, Vec3::new(0.2, 0.5, -0.1)];
+    let hostile_pts = [
         Vec3::splat(1e30),
         Vec3::new(f32::NAN, 0.0, 0.0),
         Vec3::new(f32::INFINITY, f32::NEG_INFINITY, 0.0),
     ];
-    let dirs = [
-        Vec3::X,
-        Vec3::NEG_Z,
-        Vec3::ONE,
+    let hostile_dirs = [
         Vec3::ZERO,
         Vec3::new(f32::NAN, 1.0, 0.0),
-        Vec3::Y,
         Vec3::splat(1e-30),
     ];
     for node in &loaded.document.nodes {
@@ -46,8 +51,12 @@ fuzz_target!(|data: &[u8]| {
         let Ok(prepared) = cpu.prepare(&model) else {
             continue;
         };
-        let out = cpu.query(&prepared, &pts, Some(&dirs)).expect("query on a prepared model");
-        let _ = out;
-        cpu.occupancy(&prepared, &pts).expect("occupancy on a prepared model");
+        cpu.query(&prepared, &pts, Some(&dirs))
+            .expect("query at sound points and directions");
+        cpu.occupancy(&prepared, &pts)
+            .expect("occupancy at sound points");
+        let _ = cpu.query(&prepared, &hostile_pts, None);
+        let _ = cpu.query(&prepared, &pts[..3], Some(&hostile_dirs));
+        let _ = cpu.occupancy(&prepared, &hostile_pts);
     }
 });
