@@ -189,6 +189,8 @@ fn run_limited(args: &[String], runtime_dir: &Path) -> Outcome {
         });
     }
     let start = Instant::now();
+    // Reaped by wait4 below, which std's Child::wait cannot do (it drops the rusage).
+    #[allow(clippy::zombie_processes)]
     let mut child = cmd.spawn().expect("the binary starts");
     let pid = child.id() as libc::pid_t;
     let mut so = child.stdout.take().expect("stdout");
