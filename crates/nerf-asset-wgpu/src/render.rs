@@ -175,15 +175,17 @@ pub fn render(
     camera: &Camera,
     o: &RenderOptions,
 ) -> Result<(Image, RenderTiming), BackendError> {
-    render_with_budget(m, camera, o, round_budget(m))
+    render_with(m, camera, o, round_budget(m), MAX_RAYS_PER_TILE)
 }
 
-/// [`render`] with an explicit per-round budget (tests use tiny ones to force many rounds).
-pub fn render_with_budget(
+/// [`render`] with an explicit per-round budget and tile size (tests use tiny ones to force
+/// many rounds and tiles).
+pub fn render_with(
     m: &WgpuModel,
     camera: &Camera,
     o: &RenderOptions,
     budget: u32,
+    max_rays_per_tile: usize,
 ) -> Result<(Image, RenderTiming), BackendError> {
     let start = Instant::now();
     let n = o.spp_side().ok_or_else(|| CoreError::Option {
@@ -215,7 +217,7 @@ pub fn render_with_budget(
     let limit_bytes = limits
         .max_storage_buffer_binding_size
         .min(limits.max_buffer_size) as usize;
-    let per = (MAX_RAYS_PER_TILE / spp)
+    let per = (max_rays_per_tile / spp)
         .min(limit_bytes / (4 * words * spp))
         .min(limit_bytes / 20)
         .min(u32::MAX as usize / spp)

@@ -217,8 +217,9 @@ fn mlp_and_render_run() {
 
 #[test]
 fn render_does_not_depend_on_how_the_wavefront_splits_the_work() {
-    // One slot per round (budget 0) against the adapter's budget: bit-identical pixels, depth
-    // and counters, with and without the skips, per-sample and deferred colour.
+    // One slot per round and tiny tiles against the adapter's budget and one tile:
+    // bit-identical pixels, depth and counters, with and without the skips, per-sample and
+    // deferred colour.
     let Some(gpu) = backend() else { return };
     let cam = nerf_asset_core::Camera::look_at(Vec3::new(2.0, -2.0, 1.5), Vec3::ZERO, 50.0, 9, 6);
     for mode in [
@@ -240,8 +241,10 @@ fn render_does_not_depend_on_how_the_wavefront_splits_the_work() {
             o.distance_skip = skip;
             o.occupancy_skip = skip;
             let (a, ta) = crate::render::render(&gm, &cam, &o).unwrap();
-            let (b, tb) = crate::render::render_with_budget(&gm, &cam, &o, 0).unwrap();
+            // Budget 0: one sample slot per round; 20 rays per tile: 5 pixels, 11 tiles.
+            let (b, tb) = crate::render::render_with(&gm, &cam, &o, 0, 20).unwrap();
             assert!(tb.rounds > ta.rounds, "{ta:?} vs {tb:?}");
+            assert_eq!((ta.launches, tb.launches), (1, 11));
             assert!(b.stats.samples_evaluated > 50, "{:?}", b.stats);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&a.rgba), bits(&b.rgba), "{mode:?} skip {skip}");
