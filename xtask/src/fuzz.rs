@@ -98,7 +98,7 @@ impl Summary {
                 .map(|s| s.to_string())
         };
         if line.starts_with('#') {
-            if let Some(n) = words[0].trim_start_matches('#').parse().ok() {
+            if let Ok(n) = words[0].trim_start_matches('#').parse() {
                 self.executions = Some(n);
             }
             if let Some(c) = after("cov:").and_then(|s| s.parse().ok()) {
