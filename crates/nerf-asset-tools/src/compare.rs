@@ -183,8 +183,9 @@ fn float_row(fixture: &str, stage: &str, a: &[f32], b: &[f32], abs: f32, rel: f3
     )
 }
 
-fn seeded_points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
-    // SplitMix64: deterministic without pulling a RNG crate into the tools.
+/// Deterministic points uniformly in the box `[lo, hi]` (SplitMix64, so no RNG crate and no
+/// state to share): the probe points of `compare` and of the CLI's `bench`.
+pub fn uniform_points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
     let mut s = seed;
     let mut next = move || {
         s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -193,10 +194,15 @@ fn seeded_points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
     };
-    let ext = hi - lo;
     (0..n)
-        .map(|_| lo - ext * 0.1 + Vec3::new(next(), next(), next()) * ext * 1.2)
+        .map(|_| lo + Vec3::new(next(), next(), next()) * (hi - lo))
         .collect()
+}
+
+/// [`uniform_points`] in the box grown by 10% on each side, so clamping is probed too.
+fn seeded_points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
+    let ext = hi - lo;
+    uniform_points(seed, n, lo - ext * 0.1, hi + ext * 0.1)
 }
 
 fn hash_safe(m: &Model, p: Vec3) -> bool {

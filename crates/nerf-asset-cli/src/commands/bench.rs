@@ -14,6 +14,7 @@ use glam::Vec3;
 use nerf_asset_core::{
     resolve_orbit, Backend, BackendError, Camera, CameraRequest, Image, Model, RenderOptions,
 };
+use nerf_asset_tools::compare::uniform_points;
 use serde::Serialize;
 
 use super::common;
@@ -111,43 +112,8 @@ fn check_args(args: &Args) -> Result<()> {
     if args.reps == 0 || args.reps > 1000 {
         bail!("--reps: {} must be in 1..=1000", args.reps);
     }
-    if args.width == 0 || args.height == 0 {
-        bail!(
-            "--width/--height: image size {}x{} must be at least 1x1",
-            args.width,
-            args.height
-        );
-    }
-    if (args.width as u64) * (args.height as u64) > 1 << 28 {
-        bail!(
-            "--width/--height: {}x{} is more than 2^28 pixels",
-            args.width,
-            args.height
-        );
-    }
-    let n = (args.spp as f64).sqrt().round() as u32;
-    if args.spp == 0 || n * n != args.spp {
-        bail!(
-            "--spp: {} is not a perfect square (1, 4, 9, 16, ...)",
-            args.spp
-        );
-    }
+    common::check_image_args(args.width, args.height, args.spp)?;
     Ok(())
-}
-
-/// Deterministic points uniformly in `[lo, hi]` (SplitMix64; no RNG state to share).
-fn points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
-    let mut s = seed;
-    let mut next = move || {
-        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = s;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
-    };
-    (0..n)
-        .map(|_| lo + Vec3::new(next(), next(), next()) * (hi - lo))
-        .collect()
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -235,8 +201,8 @@ fn run_stages<B: Backend>(
     let prepared = b.prepare(model).context("preparing the model")?;
     let prepare_ms = ms(t.elapsed());
     let n = args.samples;
-    let pts = points(1, n, model.bbox_min, model.bbox_max);
-    let dirs: Vec<Vec3> = points(2, n, Vec3::splat(-1.0), Vec3::splat(1.0))
+    let pts = uniform_points(1, n, model.bbox_min, model.bbox_max);
+    let dirs: Vec<Vec3> = uniform_points(2, n, Vec3::splat(-1.0), Vec3::splat(1.0))
         .into_iter()
         .map(|d| if d.length() > 1e-3 { d } else { Vec3::X })
         .collect();
@@ -455,7 +421,7 @@ mod tests {
     #[test]
     fn points_stay_in_the_box() {
         let (lo, hi) = (Vec3::new(-1.0, 0.0, 2.0), Vec3::new(1.0, 0.5, 3.0));
-        let p = points(7, 1000, lo, hi);
+        let p = uniform_points(7, 1000, lo, hi);
         assert_eq!(p.len(), 1000);
         assert!(p.iter().all(|q| q.cmpge(lo).all() && q.cmple(hi).all()));
         assert_ne!(p[0], p[1]);

@@ -135,27 +135,7 @@ fn sink(args: &Args) -> Result<Sink> {
 }
 
 fn check_args(args: &Args) -> Result<()> {
-    if args.width == 0 || args.height == 0 {
-        bail!(
-            "--width/--height: image size {}x{} must be at least 1x1",
-            args.width,
-            args.height
-        );
-    }
-    if (args.width as u64) * (args.height as u64) > 1 << 28 {
-        bail!(
-            "--width/--height: {}x{} is more than 2^28 pixels",
-            args.width,
-            args.height
-        );
-    }
-    let n = (args.spp as f64).sqrt().round() as u32;
-    if args.spp == 0 || n * n != args.spp {
-        bail!(
-            "--spp: {} is not a perfect square (1, 4, 9, 16, ...)",
-            args.spp
-        );
-    }
+    super::common::check_image_args(args.width, args.height, args.spp)?;
     if !(args.fov > 0.0 && args.fov < 180.0) {
         bail!("--fov: {} must be in (0, 180) degrees", args.fov);
     }
