@@ -14,7 +14,18 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
+/// Without `XDG_RUNTIME_DIR` (root in a container, CI) Mesa's Vulkan loader prints
+/// "error: XDG_RUNTIME_DIR is invalid or not set" on every adapter query, which reads like
+/// one of our errors; point it at the temp directory for this process only. Runs first, while
+/// the process has one thread.
+fn quiet_vulkan_loader() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
+}
+
 fn main() -> ExitCode {
+    quiet_vulkan_loader();
     exit::install_panic_hook();
     cancel::install();
     let cli = match commands::Cli::try_parse() {

@@ -469,6 +469,19 @@ fn adapters_lists_and_names_the_auto_choice() {
 }
 
 #[test]
+fn no_vulkan_loader_noise_without_xdg_runtime_dir() {
+    // Mesa's loader prints an "error:" line of its own when XDG_RUNTIME_DIR is unset.
+    let out = Command::new(env!("CARGO_BIN_EXE_nerf-asset"))
+        .arg("adapters")
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .expect("the binary runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("XDG_RUNTIME_DIR"), "{stderr}");
+}
+
+#[test]
 fn synth_bake_and_check_density_agree() {
     let dir = tempfile::tempdir().unwrap();
     let sphere = dir.path().join("sphere.gltf");
