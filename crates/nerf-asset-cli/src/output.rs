@@ -237,6 +237,18 @@ pub fn extension(path: &Path) -> Result<String> {
         .with_context(|| format!("{}: output has no file extension", path.display()))
 }
 
+/// Error unless `path` ends in `.gltf` or `.glb` (the outputs that hold an asset).
+pub fn require_gltf(path: &Path) -> Result<()> {
+    let ext = extension(path)?;
+    if ext != "gltf" && ext != "glb" {
+        anyhow::bail!(
+            "{}: unsupported output extension .{ext}, expected .gltf or .glb",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 /// `frames_%04d.png`-style pattern expanded for frame `i`.
 pub fn numbered(pattern: &Path, i: usize) -> Option<PathBuf> {
     let s = pattern.to_str()?;

@@ -77,3 +77,17 @@ pub fn spinner(what: &str) -> ProgressBar {
     pb.set_prefix(what.to_string());
     pb
 }
+
+/// Shows a bake's progress (density nodes, then the distance transform) on `bar`; shared by
+/// `bake` and `synth`.
+pub fn bake_reporter(bar: &ProgressBar) -> impl FnMut(nerf_asset_tools::bake::BakeProgress) + '_ {
+    use nerf_asset_tools::bake::BakeStage;
+    move |p| {
+        bar.set_length(p.total);
+        bar.set_position(p.done);
+        bar.set_message(match p.stage {
+            BakeStage::Density => "density nodes",
+            BakeStage::Distance => "distance transform",
+        });
+    }
+}

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use nerf_asset_tools::bake::{self, BakeOptions, BakeProgress, BakeStage};
+use nerf_asset_tools::bake::{self, BakeOptions};
 
 use super::common;
 use crate::engine::{with_backend, ComputeArgs};
@@ -59,10 +59,7 @@ pub fn parse_shape(s: &str) -> std::result::Result<[usize; 3], String> {
 
 pub fn run(args: &Args) -> Result<Status> {
     let start = Instant::now();
-    let ext = output::extension(&args.output)?;
-    if ext != "gltf" && ext != "glb" {
-        anyhow::bail!("{}: expected a .gltf or .glb output", args.output.display());
-    }
+    output::require_gltf(&args.output)?;
     output::check_writable(&args.output, &[&args.input], args.force)?;
     let conventions = args.compute.conventions()?;
     let document = common::load_document(&args.input)?;
@@ -74,14 +71,7 @@ pub fn run(args: &Args) -> Result<Status> {
         cancel: Some(crate::cancel::flag()),
     };
     let bar = progress::bar(0, "bake");
-    let mut on_progress = |p: BakeProgress| {
-        bar.set_length(p.total);
-        bar.set_position(p.done);
-        bar.set_message(match p.stage {
-            BakeStage::Density => "density nodes",
-            BakeStage::Distance => "distance transform",
-        });
-    };
+    let mut on_progress = progress::bake_reporter(&bar);
     let node_index = doc.nodes[index].node_index;
     let ((asset, report), backend) = args.compute.run(|backend| {
         with_backend!(backend, b => bake::bake(

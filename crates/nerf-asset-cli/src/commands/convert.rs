@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 
 use super::common;
 use crate::exit::Status;
@@ -23,13 +23,8 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<Status> {
     let start = Instant::now();
+    output::require_gltf(&args.output)?;
     let ext = output::extension(&args.output)?;
-    if ext != "gltf" && ext != "glb" {
-        bail!(
-            "{}: unsupported output extension .{ext}, expected .gltf or .glb",
-            args.output.display()
-        );
-    }
     output::check_writable(&args.output, &[&args.input], args.force)?;
     let document = common::load_document(&args.input)?;
     output::atomically(&args.output, |tmp| Ok(document.write_path(tmp)?))?;

@@ -6,7 +6,6 @@ use std::time::Instant;
 
 use anyhow::{bail, Result};
 use nerf_asset_format::Document;
-use nerf_asset_tools::bake::{BakeProgress, BakeStage};
 use nerf_asset_tools::synth::{self, SynthKind, SynthSpec};
 
 use crate::engine::{with_backend, ComputeArgs};
@@ -39,23 +38,13 @@ pub fn run(args: &Args) -> Result<Status> {
         Ok(k) => k,
         Err(e) => bail!("KIND: {e}"),
     };
-    let ext = output::extension(&args.output)?;
-    if ext != "gltf" && ext != "glb" {
-        bail!("{}: expected a .gltf or .glb output", args.output.display());
-    }
+    output::require_gltf(&args.output)?;
     output::check_writable(&args.output, &[], args.force)?;
     let spec = SynthSpec::new(kind, args.full)
         .with_seed(args.seed)
         .with_conventions(args.compute.conventions()?);
     let bar = progress::bar(0, "bake");
-    let mut on_progress = |p: BakeProgress| {
-        bar.set_length(p.total);
-        bar.set_position(p.done);
-        bar.set_message(match p.stage {
-            BakeStage::Density => "density nodes",
-            BakeStage::Distance => "distance transform",
-        });
-    };
+    let mut on_progress = progress::bake_reporter(&bar);
     let ((asset, report), backend) = args.compute.run(|backend| {
         Ok(with_backend!(backend, b => synth::synthesize(b, &spec, &mut on_progress))?)
     })?;
