@@ -1,9 +1,50 @@
-//! The facade's runtime backend choice: `auto` says what it chose, `AnyBackend` forwards
-//! every stage, and a model cannot cross backends.
+//! The engine (facade): what `auto` chooses and says, cancellation and progress on both
+//! backends, the device-fault fallback (render, prepare, `Engine::run`), and that a model
+//! cannot cross backends.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use glam::Vec3;
-use nerf_asset::{AnyBackend, Backend, BackendChoice, BackendKind, Renderer};
+use nerf_asset::{
+    AnyBackend, Backend, BackendChoice, BackendError, BackendKind, CancelToken, Control,
+    Engine, Error,
+};
 use nerf_asset_tests::assets;
+
+/// The engines these tests run on: the CPU, and wgpu on the test adapter when there is one.
+fn engines(test: &str) -> Vec<Engine> {
+    let mut out = vec![Engine::cpu()];
+    if let Some(w) = nerf_asset_tests::gpu::wgpu_for(test) {
+        out.push(Engine::from_backend(AnyBackend::Wgpu(w), false));
+    }
+    out
+}
+
+/// An engine that falls back (as `auto` does) on a wgpu device of its own, and the notes it
+/// sends.
+fn falling_back(test: &str) -> Option<(Engine, Arc<Mutex<Vec<String>>>)> {
+    let w = own_device(test)?;
+    let notes = Arc::new(Mutex::new(Vec::new()));
+    let sink = notes.clone();
+    let engine = Engine::from_backend(AnyBackend::Wgpu(w), true)
+        .on_note(move |n| sink.lock().unwrap().push(n.to_string()));
+    Some((engine, notes))
+}
+
+/// A wgpu device of this test's own: the fault injection destroys it for good, so it must
+/// not be the shared one.
+fn own_device(test: &str) -> Option<nerf_asset::wgpu::Wgpu> {
+    nerf_asset_tests::gpu::wgpu_for(test)?;
+    Some(nerf_asset::wgpu::Wgpu::new().expect("a second device on the test adapter"))
+}
+
+fn lose_device(engine: &Engine, after_ops: u64) {
+    let AnyBackend::Wgpu(w) = engine.backend() else {
+        panic!("not a wgpu engine: {engine:?}");
+    };
+    w.lose_device_after_ops(after_ops);
+}
 
 #[test]
 fn choices_parse_and_auto_explains_itself() {
@@ -17,22 +58,112 @@ fn choices_parse_and_auto_explains_itself() {
         BackendChoice::Auto
     );
     assert!("cuda".parse::<BackendChoice>().is_err());
-    let asset = assets::build(&assets::Spec::default());
-    let r = Renderer::new(&asset, BackendChoice::Auto, &Default::default()).unwrap();
-    let note = r.backend_note().to_string();
-    assert!(note.starts_with("auto: chose"), "{note}");
-    let gpu_exists = !nerf_asset::adapters().is_empty();
-    assert_eq!(
-        r.kind() == BackendKind::Wgpu,
-        gpu_exists,
-        "{}",
-        r.describe()
-    );
-    let cpu = Renderer::new(&asset, BackendChoice::Cpu, &Default::default()).unwrap();
+    let auto = Engine::new(BackendChoice::Auto).unwrap();
+    assert!(auto.falls_back());
+    assert!(auto.note().starts_with("auto: using "), "{}", auto.note());
+    // One meaning of auto: wgpu only on a hardware adapter or the one NERF_ASSET_ADAPTER
+    // names; a software adapter alone (lavapipe here) means the cpu.
+    let named = std::env::var("NERF_ASSET_ADAPTER").is_ok_and(|v| !v.is_empty());
+    let hardware = nerf_asset::adapters()
+        .iter()
+        .any(|a| a.device_type != "Cpu");
+    if !named && !hardware {
+        assert_eq!(auto.kind(), BackendKind::Cpu, "{}", auto.note());
+        if !nerf_asset::adapters().is_empty() {
+            assert!(auto.note().contains("software"), "{}", auto.note());
+        }
+    }
+    let cpu = Engine::new(BackendChoice::Cpu).unwrap();
     assert_eq!(cpu.kind(), BackendKind::Cpu);
-    assert!(cpu.describe().contains("cpu requested"));
-    let s = cpu.spatial(&[Vec3::ZERO]).unwrap();
-    assert_eq!(s.len(), cpu.model().spatial_outputs());
+    assert!(!cpu.falls_back());
+    assert_eq!(cpu.note(), "cpu requested");
+}
+
+#[test]
+fn progress_reaches_every_pixel_on_every_backend() {
+    let asset = assets::build(&assets::Spec::default());
+    for engine in engines("facade::progress") {
+        let mut scene = engine.prepare(&asset, &Default::default()).unwrap();
+        let (calls, last) = (AtomicUsize::new(0), AtomicUsize::new(0));
+        let progress = |done: usize, total: usize| {
+            assert_eq!(total, 40 * 24);
+            calls.fetch_add(1, Ordering::Relaxed);
+            last.fetch_max(done, Ordering::Relaxed);
+        };
+        let camera = scene.default_camera(40, 24);
+        let image = scene
+            .render(
+                &camera,
+                &scene.default_options(),
+                &Control::new().progress(&progress),
+            )
+            .unwrap();
+        assert_eq!(image.rgba.len(), 40 * 24 * 4, "{}", scene.name());
+        assert!(calls.load(Ordering::Relaxed) >= 1, "{}", scene.name());
+        assert_eq!(last.load(Ordering::Relaxed), 40 * 24, "{}", scene.name());
+    }
+}
+
+#[test]
+fn a_cancelled_token_stops_renders_on_every_backend() {
+    let asset = assets::build(&assets::Spec::default());
+    for engine in engines("facade::cancel") {
+        let mut scene = engine.prepare(&asset, &Default::default()).unwrap();
+        let options = scene.default_options();
+        // Cancelled before the render: nothing is dispatched.
+        let token = CancelToken::new();
+        token.cancel();
+        let camera = scene.default_camera(16, 16);
+        let e = scene
+            .render(&camera, &options, &Control::new().cancel(&token))
+            .unwrap_err();
+        assert!(e.is_cancelled(), "{}: {e}", scene.name());
+        // Cancelled by the first progress report: the rest of the frame is skipped and the
+        // partial image dropped.
+        let token = CancelToken::new();
+        let stop = |_: usize, _: usize| token.cancel();
+        let control = Control::new().cancel(&token).progress(&stop);
+        let camera = scene.default_camera(64, 48);
+        let r = scene.render(&camera, &options, &control);
+        // wgpu reports once per launch; a 64 x 48 frame is one launch, so only the cpu
+        // (one report per tile) has work left to skip after the first report.
+        if scene.kind() == BackendKind::Cpu {
+            assert!(matches!(r, Err(Error::Backend(BackendError::Cancelled))));
+        }
+        // The scene still works afterwards.
+        let image = scene.render_default(8, 8).unwrap();
+        assert_eq!(image.rgba.len(), 8 * 8 * 4);
+    }
+}
+
+#[test]
+fn query_is_one_composition_on_every_backend() {
+    let asset = assets::build(&assets::Spec::default());
+    let pts = assets::points(3, 64, Vec3::splat(-1.0), Vec3::splat(1.0), 0.0);
+    let dirs = assets::directions(4, 64);
+    let mut reference = None;
+    for engine in engines("facade::query") {
+        let mut scene = engine.prepare(&asset, &Default::default()).unwrap();
+        let q = scene.query(&pts, Some(&dirs)).unwrap();
+        assert_eq!(q.len, 64);
+        assert_eq!(q.spatial.len(), 64 * scene.model().spatial_outputs());
+        assert_eq!(q.color.len(), 64);
+        // The composition of the raw stages, whatever path the backend took.
+        let raw = scene.spatial(&pts).unwrap();
+        let feats = nerf_asset::QueryOutput::raw_features(&raw, scene.model());
+        let v = scene.view(&feats, &dirs).unwrap();
+        let composed = nerf_asset::QueryOutput::compose(scene.model(), raw, Some(v)).unwrap();
+        assert_eq!(q, composed, "{}", scene.name());
+        match &reference {
+            None => reference = Some(q),
+            // SEMANTICS.md section 14: MLP outputs within 1e-4 absolute + 1e-4 relative.
+            Some(r) => {
+                for (a, b) in r.spatial.iter().zip(&q.spatial) {
+                    assert!((a - b).abs() <= 1e-4 + 1e-4 * a.abs(), "{a} vs {b}");
+                }
+            }
+        }
+    }
 }
 
 #[test]
@@ -50,45 +181,83 @@ fn a_model_cannot_cross_backends() {
         gpu.spatial(&gm, &[Vec3::ZERO]).unwrap().len(),
         m.spatial_outputs()
     );
-    assert!(!nerf_asset::adapters().is_empty());
 }
 
 #[test]
-fn auto_falls_back_to_the_cpu_when_the_device_is_lost() {
-    if nerf_asset_tests::gpu::wgpu_for("facade::device_lost").is_none() {
+fn a_device_lost_mid_render_falls_back_to_the_cpu_once() {
+    let Some((engine, notes)) = falling_back("facade::lost_render") else {
         return;
-    }
+    };
     let asset = assets::build(&assets::Spec::default());
-    let cam = nerf_asset::Camera::look_at(Vec3::new(2.0, -2.0, 2.0), Vec3::ZERO, 50.0, 12, 10);
-    let options = nerf_asset::RenderOptions::from_asset(&asset);
-    // A renderer of its own: the fault injection destroys its device for good.
-    let mut r = Renderer::new(&asset, BackendChoice::Auto, &Default::default()).unwrap();
-    let AnyBackend::Wgpu(w) = r.backend() else {
-        panic!("an adapter exists but auto chose {}", r.describe());
-    };
-    w.lose_device_after_ops(0);
-    // Plain render: the typed error, and the renderer stays on wgpu.
-    let e = r.render(&cam, &options).unwrap_err();
-    assert!(matches!(e, nerf_asset::BackendError::DeviceLost(_)), "{e}");
-    assert!(e.to_string().starts_with("GPU device lost: "), "{e}");
-    assert_eq!(r.kind(), BackendKind::Wgpu);
-    // render_or_fall_back: the CPU's image, and a note saying why.
-    let image = r.render_or_fall_back(&cam, &options).unwrap();
-    assert_eq!(r.kind(), BackendKind::Cpu);
+    let mut scene = engine.prepare(&asset, &Default::default()).unwrap();
+    assert_eq!(scene.kind(), BackendKind::Wgpu);
+    lose_device(scene.engine(), 0);
+    let image = scene.render_default(12, 10).unwrap();
+    assert_eq!(scene.kind(), BackendKind::Cpu);
+    let notes = notes.lock().unwrap().clone();
+    assert_eq!(notes.len(), 1, "{notes:?}");
     assert!(
-        r.backend_note().contains("GPU device lost"),
-        "{}",
-        r.describe()
+        notes[0].starts_with("auto: wgpu on ")
+            && notes[0].contains("GPU device lost")
+            && notes[0].ends_with("continuing on the cpu backend"),
+        "{notes:?}"
     );
-    let cpu = Renderer::new(&asset, BackendChoice::Cpu, &Default::default()).unwrap();
-    assert_eq!(image.rgba, cpu.render(&cam, &options).unwrap().rgba);
-    // A renderer chosen as wgpu is never moved.
-    let w2 = Renderer::new(&asset, BackendChoice::Wgpu, &Default::default()).unwrap();
-    let AnyBackend::Wgpu(w) = w2.backend() else {
-        unreachable!()
+    let mut cpu = Engine::cpu().prepare(&asset, &Default::default()).unwrap();
+    assert_eq!(image.rgba, cpu.render_default(12, 10).unwrap().rgba);
+    // Later frames stay on the cpu without further notes.
+    scene.render_default(4, 4).unwrap();
+    assert_eq!(scene.kind(), BackendKind::Cpu);
+}
+
+#[test]
+fn a_device_lost_while_preparing_falls_back_to_the_cpu() {
+    let Some((engine, notes)) = falling_back("facade::lost_prepare") else {
+        return;
     };
-    w.lose_device_after_ops(0);
-    let mut w2 = w2;
-    assert!(w2.render_or_fall_back(&cam, &options).is_err());
-    assert_eq!(w2.kind(), BackendKind::Wgpu);
+    lose_device(&engine, 0);
+    let asset = assets::build(&assets::Spec::default());
+    let mut scene = engine.prepare(&asset, &Default::default()).unwrap();
+    assert_eq!(scene.kind(), BackendKind::Cpu);
+    assert_eq!(notes.lock().unwrap().len(), 1);
+    scene.render_default(4, 4).unwrap();
+}
+
+#[test]
+fn engine_run_reruns_typed_tool_errors_on_the_cpu() {
+    let Some((mut engine, notes)) = falling_back("facade::lost_run") else {
+        return;
+    };
+    lose_device(&engine, 0);
+    let asset = assets::build(&assets::Spec::default());
+    let model = nerf_asset::Model::new(&asset, &Default::default()).unwrap();
+    let mut kinds = Vec::new();
+    let n = engine
+        .run(|b| -> Result<usize, nerf_asset_tools::ToolsError> {
+            kinds.push(b.kind());
+            let m = b.prepare(&model)?;
+            Ok(b.spatial(&m, &[Vec3::ZERO])?.len())
+        })
+        .unwrap();
+    assert_eq!(n, model.spatial_outputs());
+    assert_eq!(kinds, [BackendKind::Wgpu, BackendKind::Cpu]);
+    assert_eq!(engine.kind(), BackendKind::Cpu);
+    assert_eq!(notes.lock().unwrap().len(), 1);
+}
+
+#[test]
+fn a_wgpu_choice_is_never_moved() {
+    let Some(w) = own_device("facade::never_moved") else {
+        return;
+    };
+    let engine = Engine::from_backend(AnyBackend::Wgpu(w), false);
+    let asset = assets::build(&assets::Spec::default());
+    let mut scene = engine.prepare(&asset, &Default::default()).unwrap();
+    lose_device(scene.engine(), 0);
+    let e = scene.render_default(8, 8).unwrap_err();
+    assert!(
+        matches!(e, Error::Backend(BackendError::DeviceLost(_))),
+        "{e}"
+    );
+    assert!(e.to_string().starts_with("GPU device lost: "), "{e}");
+    assert_eq!(scene.kind(), BackendKind::Wgpu);
 }

@@ -1,14 +1,16 @@
-//! Ctrl-C: the first SIGINT sets a flag that long work polls (per band of tiles in the CPU
-//! renderer, between frames and launches otherwise); the command then stops, its temporary
-//! files are removed as the errors unwind (see `output`), and `main` exits 130 with one line.
-//! A second SIGINT exits at once.
+//! Ctrl-C: the first SIGINT cancels the process's [`CancelToken`], which the engine polls
+//! (per band of tiles in the CPU renderer, at every wavefront sync on wgpu, between chunks of
+//! a bake); the command then stops, its temporary files are removed as the errors unwind
+//! (see `output`), and `main` exits 130 with one line. A second SIGINT exits at once.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::LazyLock;
+
+use nerf_asset::CancelToken;
 
 /// Exit code of an interrupted command (128 + SIGINT, as shells report it).
 pub const EXIT_INTERRUPTED: u8 = 130;
 
-static CANCEL: AtomicBool = AtomicBool::new(false);
+static CANCEL: LazyLock<CancelToken> = LazyLock::new(CancelToken::new);
 
 /// The error a cancelled command returns; `main` turns it into exit code 130.
 #[derive(Debug)]
@@ -26,21 +28,22 @@ impl std::error::Error for Interrupted {}
 pub fn install() {
     // Failing to install (another handler already set) only loses the clean exit.
     let _ = ctrlc::set_handler(|| {
-        if CANCEL.swap(true, Ordering::SeqCst) {
+        if CANCEL.is_cancelled() {
             crate::output::remove_live_temps();
             std::process::exit(EXIT_INTERRUPTED as i32);
         }
+        CANCEL.cancel();
     });
 }
 
-/// The flag the backends poll.
-pub fn flag() -> &'static AtomicBool {
+/// The token the engine polls.
+pub fn token() -> &'static CancelToken {
     &CANCEL
 }
 
 /// Whether Ctrl-C was pressed.
 pub fn requested() -> bool {
-    CANCEL.load(Ordering::Relaxed)
+    CANCEL.is_cancelled()
 }
 
 /// Fails with [`Interrupted`] once Ctrl-C was pressed: call it between units of work.
@@ -53,20 +56,22 @@ pub fn check() -> anyhow::Result<()> {
 
 /// Whether `e` is (or was caused by) a cancellation.
 pub fn is_interrupted(e: &anyhow::Error) -> bool {
+    use nerf_asset::BackendError;
     e.chain().any(|c| {
         c.is::<Interrupted>()
             || matches!(
-                c.downcast_ref::<nerf_asset_core::BackendError>(),
-                Some(nerf_asset_core::BackendError::Cancelled)
+                c.downcast_ref::<BackendError>(),
+                Some(BackendError::Cancelled)
             )
+            || c.downcast_ref::<nerf_asset::Error>()
+                .is_some_and(nerf_asset::Error::is_cancelled)
+            || c.downcast_ref::<nerf_asset_tools::ToolsError>()
+                .is_some_and(nerf_asset_tools::ToolsError::is_cancelled)
             || matches!(
-                c.downcast_ref::<nerf_asset_tools::ToolsError>(),
-                Some(
-                    nerf_asset_tools::ToolsError::Cancelled
-                        | nerf_asset_tools::ToolsError::Backend(
-                            nerf_asset_core::BackendError::Cancelled
-                        )
-                )
+                c.downcast_ref::<nerf_asset_tools::mesh::MeshError>(),
+                Some(nerf_asset_tools::mesh::MeshError::Backend(
+                    BackendError::Cancelled
+                ))
             )
     })
 }

@@ -5,7 +5,7 @@
 
 mod cancel;
 mod commands;
-mod engine;
+mod compute;
 mod exit;
 mod output;
 mod progress;

@@ -10,8 +10,10 @@
 use glam::Vec3;
 
 use crate::camera::Camera;
+use crate::control::Control;
 use crate::error::BackendError;
 use crate::model::Model;
+use crate::query::{check_query_lengths, QueryOutput};
 use crate::render::{Image, RenderOptions};
 
 /// Portable: proper use gives equivalent results on every backend, within SEMANTICS.md section 14.
@@ -31,6 +33,19 @@ pub trait Backend: Send + Sync {
         m: &Self::Model,
         camera: &Camera,
         options: &RenderOptions,
+    ) -> Result<Image, BackendError> {
+        self.render_controlled(m, camera, options, &Control::NONE)
+    }
+
+    /// [`Backend::render`] under a caller's [`Control`]: progress is reported as work
+    /// finishes and cancellation is polled at a fine grain (CPU: per band of tiles; wgpu: at
+    /// every host sync of the wavefront), failing with [`BackendError::Cancelled`].
+    fn render_controlled(
+        &self,
+        m: &Self::Model,
+        camera: &Camera,
+        options: &RenderOptions,
+        control: &Control,
     ) -> Result<Image, BackendError>;
 
     /// The 8 corner table indices of `level` at each point (SEMANTICS.md section 4, corner order bit0 = x).
@@ -59,4 +74,26 @@ pub trait Backend: Send + Sync {
 
     /// SEMANTICS.md section 8 occupancy of each point (largest q of its 8 nodes >= q_tau).
     fn occupancy(&self, m: &Self::Model, pts: &[Vec3]) -> Result<Vec<bool>, BackendError>;
+
+    /// Everything SEMANTICS.md sections 5-7 define per point: raw spatial output, sigma,
+    /// diffuse, activated features and, when `dirs` is given (one per point, normalized
+    /// inside), the raw vdep output and the per-sample colour. `model` is the core model
+    /// `m` was prepared from. The provided composition runs [`Backend::spatial`] and
+    /// [`Backend::view`] and composes with [`QueryOutput::compose`]; a backend may fuse the
+    /// passes but must give the same values.
+    fn query(
+        &self,
+        m: &Self::Model,
+        model: &Model,
+        pts: &[Vec3],
+        dirs: Option<&[Vec3]>,
+    ) -> Result<QueryOutput, BackendError> {
+        check_query_lengths(pts, dirs)?;
+        let spatial = self.spatial(m, pts)?;
+        let vdep = match dirs {
+            Some(d) => Some(self.view(m, &QueryOutput::raw_features(&spatial, model), d)?),
+            None => None,
+        };
+        QueryOutput::compose(model, spatial, vdep)
+    }
 }

@@ -2,17 +2,19 @@
 //!
 //! What it is for: [`Conventions`] (SEMANTICS.md's open choices as one serializable value),
 //! the prepared backend-independent [`Model`], the orbit [`Camera`], [`RenderOptions`] and
-//! [`Image`], the [`Backend`] trait, and the scalar reference functions ([`reference`]) that
+//! [`Image`], the [`Backend`] trait, cancellation and progress ([`Control`]), and the scalar reference functions ([`reference`]) that
 //! both backends mirror. What it is not: it contains no backend (no rayon, no GPU code) and
 //! does no file I/O; the format crate reads files.
 
 pub mod backend;
 pub mod camera;
 pub mod colour;
+pub mod control;
 pub mod conventions;
 pub mod error;
 pub mod grid;
 pub mod model;
+pub mod query;
 pub mod ray;
 pub mod reference;
 pub mod render;
@@ -20,10 +22,12 @@ pub mod render;
 pub use backend::Backend;
 pub use camera::{resolve_orbit, Camera, CameraRequest, OrbitParams};
 pub use colour::{white_balance_gain, Tone};
+pub use control::{CancelToken, Control, ProgressFn};
 pub use conventions::*;
 pub use error::{BackendError, CoreError};
 pub use glam::{UVec3, Vec3};
 pub use grid::{GridCell, GridGeometry};
 pub use model::{DenseLayer, Model};
+pub use query::QueryOutput;
 pub use nerf_asset_format::Asset;
 pub use render::{Frame, Image, RenderOptions, RenderStats};

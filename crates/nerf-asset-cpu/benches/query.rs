@@ -2,6 +2,7 @@
 mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use nerf_asset_core::Backend;
 
 fn bench(c: &mut Criterion) {
     let cpu = common::cpu();
@@ -11,10 +12,10 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("query");
     g.throughput(Throughput::Elements(common::N as u64));
     g.bench_function("coherent", |b| {
-        b.iter(|| cpu.query(&m, &coh, Some(&coh_dirs)).unwrap())
+        b.iter(|| cpu.query(&m, m.core(), &coh, Some(&coh_dirs)).unwrap())
     });
     g.bench_function("uniform", |b| {
-        b.iter(|| cpu.query(&m, &uni, Some(&uni_dirs)).unwrap())
+        b.iter(|| cpu.query(&m, m.core(), &uni, Some(&uni_dirs)).unwrap())
     });
     g.finish();
 }

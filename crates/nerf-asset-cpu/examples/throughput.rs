@@ -98,7 +98,7 @@ fn main() {
         drop(cpu.spatial(&m, &uni).unwrap())
     });
     measure("query coherent", n, 20, || {
-        drop(cpu.query(&m, &coh, Some(&dirs)).unwrap())
+        drop(cpu.query(&m, m.core(), &coh, Some(&dirs)).unwrap())
     });
 
     if std::env::args().any(|a| a == "--no-render") {

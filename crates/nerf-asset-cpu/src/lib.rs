@@ -2,7 +2,7 @@
 //!
 //! What it is for: every stage of SEMANTICS.md (hash-grid encoding, both MLPs, sample
 //! colour, grid sampling and occupancy) batched and parallel, the per-point [`Cpu::query`]
-//! behind the CLI's `query`, and the ray-marching renderer ([`Cpu::render_with_progress`]).
+//! behind the CLI's `query`, and the ray-marching renderer ([`Backend::render_controlled`]).
 //! It is the reference the GPU backend is compared against. What it is not: no file I/O,
 //! no CLI, no GPU code; it depends on the format and core crates only.
 //!
@@ -27,11 +27,11 @@ pub mod testing;
 use std::sync::Arc;
 
 use glam::Vec3;
-use nerf_asset_core::{Backend, BackendError, Camera, Image, Model, RenderOptions};
+use nerf_asset_core::{Backend, BackendError, Camera, Control, Image, Model, RenderOptions};
 
 pub use prepared::CpuModel;
 pub use render::{tile_count, TILE};
-pub use stages::QueryOutput;
+pub use nerf_asset_core::QueryOutput;
 
 /// The CPU backend. Cheap to clone; runs on rayon's global pool unless built with
 /// [`Cpu::with_threads`].
@@ -94,19 +94,6 @@ impl Cpu {
         }
     }
 
-    /// Everything SEMANTICS.md sections 5-7 define per point: raw spatial output, sigma,
-    /// diffuse, activated features and, when `dirs` is given (one per point, normalized
-    /// inside), the raw vdep output and the per-sample colour. See [`QueryOutput`].
-    pub fn query(
-        &self,
-        m: &CpuModel,
-        pts: &[Vec3],
-        dirs: Option<&[Vec3]>,
-    ) -> Result<QueryOutput, BackendError> {
-        let fma = self.simd();
-        self.install(|| stages::query(m, pts, dirs, fma))
-    }
-
     /// Raw spatial output 0 at nodes `first .. first + out.len()` (storage order) of a grid of
     /// `shape` over the model's bbox, into `out`: lets a baker stream a large grid in slices
     /// with progress, without holding all of it as f32.
@@ -119,33 +106,6 @@ impl Cpu {
     ) -> Result<(), BackendError> {
         let fma = self.simd();
         self.install(|| stages::density_nodes_into(m, shape, first, out, fma))
-    }
-
-    /// [`Backend::render`] with progress: `progress(tiles_done, tiles_total)` is called from
-    /// worker threads after each finished tile of [`TILE`] x [`TILE`] pixels.
-    pub fn render_with_progress(
-        &self,
-        m: &CpuModel,
-        camera: &Camera,
-        options: &RenderOptions,
-        progress: &(dyn Fn(usize, usize) + Sync),
-    ) -> Result<Image, BackendError> {
-        let fma = self.simd();
-        self.install(|| render::render(m, camera, options, progress, None, fma))
-    }
-
-    /// [`Cpu::render_with_progress`] that stops early once `cancel` is set (polled before each
-    /// band of [`TILE`]-pixel rows) and then fails with [`BackendError::Cancelled`].
-    pub fn render_cancellable(
-        &self,
-        m: &CpuModel,
-        camera: &Camera,
-        options: &RenderOptions,
-        progress: &(dyn Fn(usize, usize) + Sync),
-        cancel: &std::sync::atomic::AtomicBool,
-    ) -> Result<Image, BackendError> {
-        let fma = self.simd();
-        self.install(|| render::render(m, camera, options, progress, Some(cancel), fma))
     }
 }
 
@@ -164,13 +124,17 @@ impl Backend for Cpu {
         Ok(self.install(|| CpuModel::new(model)))
     }
 
-    fn render(
+    /// Progress counts pixels, reported from worker threads after each tile of [`TILE`] x
+    /// [`TILE`] pixels; cancellation is polled before each band of [`TILE`]-pixel rows.
+    fn render_controlled(
         &self,
         m: &CpuModel,
         camera: &Camera,
         options: &RenderOptions,
+        control: &Control,
     ) -> Result<Image, BackendError> {
-        self.render_with_progress(m, camera, options, &|_, _| {})
+        let fma = self.simd();
+        self.install(|| render::render(m, camera, options, control, fma))
     }
 
     fn hash_indices(
@@ -206,5 +170,19 @@ impl Backend for Cpu {
 
     fn occupancy(&self, m: &CpuModel, pts: &[Vec3]) -> Result<Vec<bool>, BackendError> {
         self.install(|| stages::occupancy(m, pts))
+    }
+
+    /// One fused parallel pass per chunk (every stage, so nothing runs serially after the
+    /// MLPs), applying core's reference functions per lane: the same values as the
+    /// provided composition. `model` is ignored (the prepared model holds it).
+    fn query(
+        &self,
+        m: &CpuModel,
+        _model: &Model,
+        pts: &[Vec3],
+        dirs: Option<&[Vec3]>,
+    ) -> Result<QueryOutput, BackendError> {
+        let fma = self.simd();
+        self.install(|| stages::query(m, pts, dirs, fma))
     }
 }

@@ -6,7 +6,7 @@
 //! result is the per-ray definition exactly, independent of batching and thread count.
 //! Memory: per-thread scratch for one group of rays plus the output image.
 
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::Vec3;
 use nerf_asset_core::grid::{blend_unit, distance_value, occupied};
@@ -17,7 +17,7 @@ use nerf_asset_core::reference::{
     activate_feature, deferred_pixel, density_from_raw, sample_color,
 };
 use nerf_asset_core::{
-    BackendError, Camera, ColorMode, CoreError, Image, RenderOptions, RenderStats, Tone,
+    BackendError, Camera, ColorMode, Control, CoreError, Image, RenderOptions, RenderStats, Tone,
 };
 use rayon::prelude::*;
 
@@ -26,7 +26,7 @@ use crate::prepared::CpuModel;
 use crate::simd;
 use crate::stages::encode_dir;
 
-/// Tile side in pixels; progress is reported per tile.
+/// Tile side in pixels; progress is reported per tile (in pixels).
 pub const TILE: u32 = 16;
 
 /// Rays marched together (a tile's rays are processed in groups of this many).
@@ -141,8 +141,7 @@ pub(crate) fn render(
     m: &CpuModel,
     cam: &Camera,
     o: &RenderOptions,
-    progress: &(dyn Fn(usize, usize) + Sync),
-    cancel: Option<&AtomicBool>,
+    control: &Control,
     fma: bool,
 ) -> Result<Image, BackendError> {
     let side = validate(cam, o)?;
@@ -161,7 +160,7 @@ pub(crate) fn render(
     let (w, h) = (cam.width as usize, cam.height as usize);
     let mut rgba = vec![0.0f32; w * h * 4];
     let mut depth = vec![0.0f32; if o.depth { w * h } else { 0 }];
-    let total = tile_count(cam.width, cam.height);
+    let total = w * h;
     let done = AtomicUsize::new(0);
     let band = TILE as usize;
     let new_scratch = || Scratch {
@@ -174,16 +173,18 @@ pub(crate) fn render(
         pts: [Vec3::ZERO; LANES],
         acc: vec![[0.0; 6]; band * band],
     };
-    let on_tile = || {
-        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-        progress(n, total);
+    // Progress counts pixels, as the wgpu backend's does, so callers need one unit.
+    let on_tile = |pixels: usize| {
+        let n = done.fetch_add(pixels, Ordering::Relaxed) + pixels;
+        control.report(n, total);
     };
     let stats = if o.depth {
         rgba.par_chunks_mut(w * band * 4)
             .zip(depth.par_chunks_mut(w * band))
             .enumerate()
             .map_init(new_scratch, |scr, (bi, (rgba, depth))| {
-                if cancelled(cancel) {
+                // Polled once per band of tiles: bands not started are skipped.
+                if control.is_cancelled() {
                     return RenderStats::default();
                 }
                 render_band(&job, scr, bi, rgba, Some(depth), &on_tile)
@@ -193,16 +194,14 @@ pub(crate) fn render(
         rgba.par_chunks_mut(w * band * 4)
             .enumerate()
             .map_init(new_scratch, |scr, (bi, rgba)| {
-                if cancelled(cancel) {
+                if control.is_cancelled() {
                     return RenderStats::default();
                 }
                 render_band(&job, scr, bi, rgba, None, &on_tile)
             })
             .reduce(RenderStats::default, sum_stats)
     };
-    if cancelled(cancel) {
-        return Err(BackendError::Cancelled);
-    }
+    control.check()?;
     Ok(Image {
         width: cam.width,
         height: cam.height,
@@ -212,10 +211,6 @@ pub(crate) fn render(
     })
 }
 
-/// Cancellation is polled once per band of tiles: bands not started are skipped.
-fn cancelled(cancel: Option<&AtomicBool>) -> bool {
-    cancel.is_some_and(|c| c.load(Ordering::Relaxed))
-}
 
 fn sum_stats(mut a: RenderStats, b: RenderStats) -> RenderStats {
     a.add(&b);
@@ -229,7 +224,7 @@ fn render_band(
     bi: usize,
     rgba: &mut [f32],
     mut depth: Option<&mut [f32]>,
-    on_tile: &(dyn Fn() + Sync),
+    on_tile: &(dyn Fn(usize) + Sync),
 ) -> RenderStats {
     let w = job.cam.width as usize;
     let th = rgba.len() / (w * 4);
@@ -274,7 +269,7 @@ fn render_band(
                 depth[ly * w + lx] = if a[5] > 0.0 { a[4] / a[5] } else { 0.0 };
             }
         }
-        on_tile();
+        on_tile(npix);
     }
     stats
 }

@@ -6,7 +6,8 @@ use nerf_asset_core::grid::occupied;
 use nerf_asset_core::reference::{
     activate_feature, density_from_raw, encode_direction, level_coords, sample_color, sigmoid, warp,
 };
-use nerf_asset_core::BackendError;
+use nerf_asset_core::query::check_query_lengths;
+use nerf_asset_core::{BackendError, QueryOutput};
 use rayon::prelude::*;
 
 use crate::batch::{corner_indices, Batch, LANES};
@@ -274,45 +275,14 @@ pub(crate) fn occupancy(m: &CpuModel, pts: &[Vec3]) -> Result<Vec<bool>, Backend
         .collect())
 }
 
-/// Everything `query` reports per point (SEMANTICS.md sections 5-7); flat arrays, one
-/// stride per field, point-major.
-#[derive(Debug, Clone, PartialEq)]
-pub struct QueryOutput {
-    /// Number of points.
-    pub len: usize,
-    /// Raw spatial MLP output `s`, stride [`QueryOutput::spatial_stride`].
-    pub spatial: Vec<f32>,
-    pub spatial_stride: usize,
-    /// `exp(min(s0, 15))`.
-    pub sigma: Vec<f32>,
-    /// `sigmoid(s[1..4])`.
-    pub diffuse: Vec<[f32; 3]>,
-    /// `s[4..]` after `feature_activation`, stride [`QueryOutput::feature_stride`].
-    pub features: Vec<f32>,
-    pub feature_stride: usize,
-    /// Raw vdep output `v`, stride [`QueryOutput::vdep_stride`]; empty without directions.
-    pub vdep: Vec<f32>,
-    pub vdep_stride: usize,
-    /// Per-sample colour (section 7); empty without directions. Under `deferred` this is
-    /// the colour the pixel would get from this one sample alone with full weight
-    /// (`min(diffuse + spec, 1)`, i.e. the additive value).
-    pub color: Vec<[f32; 3]>,
-}
-
 pub(crate) fn query(
     m: &CpuModel,
     pts: &[Vec3],
     dirs: Option<&[Vec3]>,
     fma: bool,
 ) -> Result<QueryOutput, BackendError> {
+    check_query_lengths(pts, dirs)?;
     if let Some(d) = dirs {
-        if d.len() != pts.len() {
-            return Err(BackendError::InvalidInput(format!(
-                "query: {} points but {} directions",
-                pts.len(),
-                d.len()
-            )));
-        }
         check_dirs(d)?;
     }
     check_points(pts, "point")?;

@@ -239,14 +239,17 @@ fn progress_reports_every_tile() {
     let cam = front_camera(40, 20);
     let calls = AtomicUsize::new(0);
     let last = AtomicUsize::new(0);
+    let progress = |done: usize, total: usize| {
+        calls.fetch_add(1, Ordering::Relaxed);
+        last.fetch_max(done, Ordering::Relaxed);
+        assert_eq!(total, 40 * 20);
+    };
+    let control = Control::new().progress(&progress);
     let img = Cpu::new()
-        .render_with_progress(&m, &cam, &options(&asset, [0.0; 3]), &|done, total| {
-            calls.fetch_add(1, Ordering::Relaxed);
-            last.fetch_max(done, Ordering::Relaxed);
-            assert_eq!(total, nerf_asset_cpu::tile_count(40, 20));
-        })
+        .render_controlled(&m, &cam, &options(&asset, [0.0; 3]), &control)
         .unwrap();
     assert_eq!(img.rgba.len(), 40 * 20 * 4);
-    assert_eq!(calls.load(Ordering::Relaxed), 3 * 2);
-    assert_eq!(last.load(Ordering::Relaxed), 3 * 2);
+    // One report per tile of 16 x 16 pixels, counting pixels.
+    assert_eq!(calls.load(Ordering::Relaxed), nerf_asset_cpu::tile_count(40, 20));
+    assert_eq!(last.load(Ordering::Relaxed), 40 * 20);
 }

@@ -17,9 +17,8 @@ use std::time::Instant;
 
 use nerf_asset_core::model::q_tau;
 use nerf_asset_core::reference::grid_index;
-use nerf_asset_core::{Backend, Conventions, GridAlign, GridOrder, Model, Vec3};
+use nerf_asset_core::{Backend, CancelToken, Conventions, GridAlign, GridOrder, Model, Vec3};
 use nerf_asset_format::{Asset, Grid};
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
@@ -30,13 +29,13 @@ use crate::error::ToolsError;
 const CHUNK: usize = 1 << 18;
 
 /// Overrides of a bake; `None` keeps the asset's shape.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct BakeOptions {
     pub density_shape: Option<[usize; 3]>,
     pub distance_shape: Option<[usize; 3]>,
-    /// Polled between chunks of density nodes: once set, the bake stops with
-    /// [`ToolsError::Cancelled`] (the CLI's Ctrl-C flag is a `static`).
-    pub cancel: Option<&'static AtomicBool>,
+    /// Polled between chunks of density nodes: once cancelled, the bake stops with
+    /// [`BackendError::Cancelled`](nerf_asset::BackendError::Cancelled).
+    pub cancel: Option<CancelToken>,
 }
 
 /// Which part of a bake a progress report is about.
@@ -178,7 +177,7 @@ pub fn density_values<B: Backend>(
     prepared: &B::Model,
     model: &Model,
     shape: [usize; 3],
-    cancel: Option<&AtomicBool>,
+    cancel: Option<&CancelToken>,
     progress: &mut dyn FnMut(BakeProgress),
 ) -> Result<Vec<f32>, ToolsError> {
     let lattice = NodeLattice::new(model, shape);
@@ -188,8 +187,8 @@ pub fn density_values<B: Backend>(
     let mut pts = Vec::with_capacity(CHUNK.min(total));
     let mut start = 0;
     while start < total {
-        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            return Err(ToolsError::Cancelled);
+        if let Some(c) = cancel {
+            c.check()?;
         }
         let end = (start + CHUNK).min(total);
         pts.clear();
@@ -342,7 +341,7 @@ pub fn bake<B: Backend>(
         &prepared,
         &model,
         density_shape,
-        options.cancel,
+        options.cancel.as_ref(),
         progress,
     )?;
     let mut density = quantize_density(&values)?;
@@ -536,14 +535,15 @@ mod tests {
             cancel: None,
         };
         assert!(bake(&cpu, &asset, &spec.conventions, &bad, &mut |_| {}).is_err());
-        static STOP: AtomicBool = AtomicBool::new(true);
+        let stop = CancelToken::new();
+        stop.cancel();
         let stopped = BakeOptions {
-            cancel: Some(&STOP),
+            cancel: Some(stop),
             ..opts
         };
         assert!(matches!(
             bake(&cpu, &asset, &spec.conventions, &stopped, &mut |_| {}),
-            Err(ToolsError::Cancelled)
+            Err(ToolsError::Backend(nerf_asset_core::BackendError::Cancelled))
         ));
         assert!(bake(&cpu, &asset, &spec.conventions, &bad, &mut |_| {}).is_err());
     }

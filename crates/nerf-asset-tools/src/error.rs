@@ -15,9 +15,6 @@ pub enum ToolsError {
     /// A synthetic shape or option that cannot be built.
     #[error("invalid synthetic asset parameters: {0}")]
     Synth(String),
-    /// The caller's cancel flag was set (Ctrl-C in the CLI).
-    #[error("cancelled")]
-    Cancelled,
     /// A bake option or asset field that cannot be baked.
     #[error("cannot bake: {0}")]
     Bake(String),
@@ -43,7 +40,21 @@ pub enum ToolsError {
     },
 }
 
+impl nerf_asset::DeviceFault for ToolsError {
+    fn device_fault(&self) -> Option<&BackendError> {
+        match self {
+            ToolsError::Backend(b) => b.device_fault(),
+            _ => None,
+        }
+    }
+}
+
 impl ToolsError {
+    /// Whether a cancellation token stopped the work.
+    pub fn is_cancelled(&self) -> bool {
+        matches!(self, ToolsError::Backend(BackendError::Cancelled))
+    }
+
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> ToolsError {
         ToolsError::Io {
             path: path.display().to_string(),

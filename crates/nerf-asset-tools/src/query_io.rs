@@ -21,8 +21,7 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use nerf_asset_core::reference::{density_from_raw, sigmoid};
-use nerf_asset_core::{Backend, ColorMode, FeatureActivation, Model, Vec3};
+use nerf_asset_core::{Backend, Model, Vec3};
 
 use crate::error::ToolsError;
 
@@ -676,37 +675,20 @@ pub fn run_query<B: Backend>(
         if pts.is_empty() {
             break;
         }
-        let s = backend.spatial(prepared, &pts)?;
-        let raw_feats: Vec<f32> = s.chunks_exact(ns).flat_map(|r| r[4..].to_vec()).collect();
-        let v = match &ds {
-            Some(ds) => Some(backend.view(prepared, &raw_feats, ds)?),
-            None => None,
-        };
+        let q = backend.query(prepared, model, &pts, ds.as_deref())?;
         for (i, p) in pts.iter().enumerate() {
             row.clear();
             row.extend_from_slice(&p.to_array());
-            let si = &s[i * ns..(i + 1) * ns];
             if let Some(ds) = &ds {
                 row.extend_from_slice(&ds[i].normalize_or_zero().to_array());
             }
-            row.extend_from_slice(si);
-            row.push(density_from_raw(si[0]));
-            let diffuse = [sigmoid(si[1]), sigmoid(si[2]), sigmoid(si[3])];
-            row.extend_from_slice(&diffuse);
-            row.extend(
-                si[4..4 + nf]
-                    .iter()
-                    .map(|&f| match model.conventions.feature_activation {
-                        FeatureActivation::None => f,
-                        FeatureActivation::Sigmoid => sigmoid(f),
-                    }),
-            );
-            if let Some(v) = &v {
-                let vi = &v[i * nv..(i + 1) * nv];
-                row.extend_from_slice(vi);
-                for ch in 0..3 {
-                    row.push(sample_color(model, si, vi, diffuse, ch));
-                }
+            row.extend_from_slice(&q.spatial[i * ns..(i + 1) * ns]);
+            row.push(q.sigma[i]);
+            row.extend_from_slice(&q.diffuse[i]);
+            row.extend_from_slice(&q.features[i * nf..(i + 1) * nf]);
+            if ds.is_some() {
+                row.extend_from_slice(&q.vdep[i * nv..(i + 1) * nv]);
+                row.extend_from_slice(&q.color[i]);
             }
             w.write_row(&row)?;
         }
@@ -719,17 +701,6 @@ pub fn run_query<B: Backend>(
         points: done,
         with_dirs,
     })
-}
-
-/// SEMANTICS.md section 7 colour of one sample, channel `ch`.
-fn sample_color(model: &Model, s: &[f32], v: &[f32], diffuse: [f32; 3], ch: usize) -> f32 {
-    if !model.split_diffuse_vdep {
-        return sigmoid(v[ch]);
-    }
-    match model.conventions.color_mode {
-        ColorMode::LogitSum => sigmoid(s[1 + ch] + v[ch]),
-        ColorMode::Additive | ColorMode::Deferred => (diffuse[ch] + sigmoid(v[ch])).min(1.0),
-    }
 }
 
 #[cfg(test)]
@@ -830,7 +801,7 @@ mod tests {
         ];
         write_vec3s(&pin, &pts()).unwrap();
         write_vec3s(&din, &ds).unwrap();
-        let want = cpu.query(&prepared, &pts(), Some(&ds)).unwrap();
+        let want = cpu.query(&prepared, &model, &pts(), Some(&ds)).unwrap();
         let mut tables = Vec::new();
         for ext in ["csv", "json", "npy"] {
             let out = dir.path().join(format!("out.{ext}"));
@@ -916,7 +887,7 @@ mod tests {
                         d.push(-n);
                     }
                 }
-                let q = cpu.query(&prepared, &p, Some(&d)).unwrap();
+                let q = cpu.query(&prepared, &model, &p, Some(&d)).unwrap();
                 for i in 0..p.len() {
                     let want = kind.expected_color(p[i], d[i], &c);
                     for ch in 0..3 {

@@ -69,6 +69,17 @@ pub struct WgpuOptions {
     pub backends: Option<wgpu::Backends>,
 }
 
+impl WgpuOptions {
+    /// The primary APIs (Vulkan, Metal, DX12) unless `WGPU_BACKEND` says otherwise: probing
+    /// OpenGL through EGL prints driver noise on headless machines. What the facade opens.
+    pub fn primary() -> WgpuOptions {
+        WgpuOptions {
+            adapter_name: None,
+            backends: Some(wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY)),
+        }
+    }
+}
+
 fn instance(backends: Option<wgpu::Backends>) -> wgpu::Instance {
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
     if let Some(b) = backends {

@@ -32,7 +32,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 use glam::Vec3;
-use nerf_asset_core::{Backend, BackendError, Camera, Image, Model, RenderOptions};
+use nerf_asset_core::{Backend, BackendError, Camera, Control, Image, Model, RenderOptions};
 use wgpu::util::DeviceExt;
 
 use context::Gpu;
@@ -166,7 +166,7 @@ impl Wgpu {
         camera: &Camera,
         options: &RenderOptions,
     ) -> Result<(Image, RenderTiming), BackendError> {
-        render::render(m, camera, options)
+        render::render(m, camera, options, &Control::NONE)
     }
 
     /// Raw spatial output like [`Backend::spatial`], plus the summed GPU time of the launches.
@@ -328,13 +328,14 @@ impl Backend for Wgpu {
         })
     }
 
-    fn render(
+    fn render_controlled(
         &self,
         m: &WgpuModel,
         camera: &Camera,
         options: &RenderOptions,
+        control: &Control,
     ) -> Result<Image, BackendError> {
-        render::render(m, camera, options).map(|(img, _)| img)
+        render::render(m, camera, options, control).map(|(img, _)| img)
     }
 
     fn hash_indices(

@@ -14,7 +14,9 @@
 
 use std::time::{Duration, Instant};
 
-use nerf_asset_core::{BackendError, Camera, CoreError, Image, Model, RenderOptions, RenderStats};
+use nerf_asset_core::{
+    BackendError, Camera, Control, CoreError, Image, Model, RenderOptions, RenderStats,
+};
 
 use crate::dispatch::{grid, pass_ns, read_back, storage};
 use crate::layout::JobParams;
@@ -170,12 +172,16 @@ fn v4(v: glam::Vec3, w: f32) -> [f32; 4] {
     [v.x, v.y, v.z, w]
 }
 
+/// Renders one frame. Progress counts pixels, reported after each tile (launch); `control`
+/// is polled before each tile and at every host sync of the march (at most `MAX_BATCH` = 32
+/// dispatches apart), so a cancel stops within one batch of dispatches.
 pub fn render(
     m: &WgpuModel,
     camera: &Camera,
     o: &RenderOptions,
+    control: &Control,
 ) -> Result<(Image, RenderTiming), BackendError> {
-    render_with(m, camera, o, round_budget(m), MAX_RAYS_PER_TILE)
+    render_with(m, camera, o, control, round_budget(m), MAX_RAYS_PER_TILE)
 }
 
 /// [`render`] with an explicit per-round budget and tile size (tests use tiny ones to force
@@ -184,6 +190,7 @@ pub fn render_with(
     m: &WgpuModel,
     camera: &Camera,
     o: &RenderOptions,
+    control: &Control,
     budget: u32,
     max_rays_per_tile: usize,
 ) -> Result<(Image, RenderTiming), BackendError> {
@@ -239,6 +246,7 @@ pub fn render_with(
     let mut timing = RenderTiming::default();
     let mut offset = 0usize;
     while offset < pixels {
+        control.check()?;
         let count = per.min(pixels - offset);
         let job = JobParams {
             count: count as u32,
@@ -257,7 +265,7 @@ pub fn render_with(
             tone: [tone[0], tone[1], tone[2], 1.0],
             ..Default::default()
         };
-        let tile = run_tile(m, &job, count, count * spp, &costs, &mut timing)?;
+        let tile = run_tile(m, &job, count, count * spp, &costs, control, &mut timing)?;
         rgba.extend(tile.output[..count * 4].iter().map(|&b| f32::from_bits(b)));
         if o.depth {
             depth.extend(tile.output[count * 4..].iter().map(|&b| f32::from_bits(b)));
@@ -270,6 +278,7 @@ pub fn render_with(
         }
         timing.launches += 1;
         offset += count;
+        control.report(offset, pixels);
     }
     timing.wall = start.elapsed();
     Ok((
@@ -310,6 +319,7 @@ fn run_tile(
     count: usize,
     rays: usize,
     costs: &WaveCosts,
+    control: &Control,
     timing: &mut RenderTiming,
 ) -> Result<Tile, BackendError> {
     let gpu = &m.shared.gpu;
@@ -403,6 +413,7 @@ fn run_tile(
         if w[4] == 0 {
             break;
         }
+        control.check()?;
         if round >= max_rounds {
             return Err(BackendError::Other(format!(
                 "render: {} rays still marching after {max_rounds} rounds (the bound for this \

@@ -3,7 +3,7 @@
 
 use glam::{UVec3, Vec3};
 use half::f16;
-use nerf_asset_core::{reference, Backend, Conventions, GridMode, Model};
+use nerf_asset_core::{reference, Backend, Control, Conventions, GridMode, Model};
 use nerf_asset_format::{Asset, Grid, HashGrid, Layer, Optional};
 
 use crate::Wgpu;
@@ -240,9 +240,9 @@ fn render_does_not_depend_on_how_the_wavefront_splits_the_work() {
             o.spp = 4;
             o.distance_skip = skip;
             o.occupancy_skip = skip;
-            let (a, ta) = crate::render::render(&gm, &cam, &o).unwrap();
+            let (a, ta) = crate::render::render(&gm, &cam, &o, &Control::NONE).unwrap();
             // Budget 0: one sample slot per round; 20 rays per tile: 5 pixels, 11 tiles.
-            let (b, tb) = crate::render::render_with(&gm, &cam, &o, 0, 20).unwrap();
+            let (b, tb) = crate::render::render_with(&gm, &cam, &o, &Control::NONE, 0, 20).unwrap();
             assert!(tb.rounds > ta.rounds, "{ta:?} vs {tb:?}");
             assert_eq!((ta.launches, tb.launches), (1, 11));
             assert!(b.stats.samples_evaluated > 50, "{:?}", b.stats);

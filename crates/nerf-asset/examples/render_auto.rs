@@ -1,37 +1,25 @@
-//! Runtime choice: `cargo run -p nerf-asset --example render_auto -- FILE.gltf [cpu|wgpu|auto]`
-//! renders on the chosen backend (auto: wgpu when an adapter exists) and says which ran.
+//! Pick a backend: `cargo run -p nerf-asset --example render_auto -- FILE.gltf [cpu|wgpu|auto] [OUT.png]`
+//! renders the asset's default view on the chosen backend, says which ran and why, and saves
+//! the PNG.
 
-use nerf_asset::core::{resolve_orbit, CameraRequest};
-use nerf_asset::{BackendChoice, Camera, RenderOptions, Renderer};
+use nerf_asset::{BackendChoice, Engine};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let path = args
         .next()
-        .ok_or("usage: render_auto FILE.gltf [cpu|wgpu|auto]")?;
+        .ok_or("usage: render_auto FILE.gltf [cpu|wgpu|auto] [OUT.png]")?;
     let choice: BackendChoice = args.next().as_deref().unwrap_or("auto").parse()?;
+    let out = args.next().unwrap_or_else(|| "render_auto.png".into());
     for a in nerf_asset::adapters() {
-        println!("adapter: {a:?}");
+        println!("adapter: {}", a.describe());
     }
-    let loaded = nerf_asset::format::Document::from_path(&path, &Default::default())?;
-    let asset = &loaded
-        .document
-        .nodes
-        .first()
-        .ok_or("no ADOBE_nerf_asset node")?
-        .asset;
-    let r = Renderer::new(asset, choice, &Default::default())?;
-    println!("{}", r.describe());
-    let req = CameraRequest {
-        width: 64,
-        height: 64,
-        ..Default::default()
-    };
-    let (params, _) = resolve_orbit(asset, &req);
-    let image = r.render(
-        &Camera::orbit(&params, 64, 64),
-        &RenderOptions::from_asset(asset),
-    )?;
-    println!("{:?}", image.stats);
+    let file = nerf_asset::open(&path)?;
+    let engine = Engine::new(choice)?.on_note(|n| eprintln!("note: {n}"));
+    println!("{}: {}", engine.name(), engine.note());
+    let mut scene = engine.prepare(file.asset(), &Default::default())?;
+    let image = scene.render_default(256, 256)?;
+    nerf_asset::save_png(&image, &out)?;
+    println!("wrote {out}: {:?} on {}", image.stats, scene.name());
     Ok(())
 }

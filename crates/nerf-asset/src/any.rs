@@ -1,11 +1,12 @@
-//! Runtime backend choice: [`BackendChoice`], the [`AnyBackend`] / [`AnyModel`] enums (a
-//! [`Backend`] themselves), and adapter listing.
+//! The [`AnyBackend`] / [`AnyModel`] enums (a [`Backend`] themselves, so generic code runs on
+//! a backend chosen at run time) and adapter listing.
 
 use std::fmt;
-use std::str::FromStr;
 
 use glam::Vec3;
-use nerf_asset_core::{Backend, BackendError, Camera, Image, Model, RenderOptions};
+use nerf_asset_core::{
+    Backend, BackendError, Camera, Control, Image, Model, QueryOutput, RenderOptions,
+};
 use nerf_asset_cpu::{Cpu, CpuModel};
 
 #[cfg(feature = "wgpu")]
@@ -31,38 +32,6 @@ pub fn adapters() -> Vec<AdapterSummary> {
     #[cfg(not(feature = "wgpu"))]
     {
         Vec::new()
-    }
-}
-
-/// `--backend cpu|wgpu|auto`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum BackendChoice {
-    Cpu,
-    Wgpu,
-    /// wgpu when an adapter exists, else the CPU.
-    #[default]
-    Auto,
-}
-
-impl FromStr for BackendChoice {
-    type Err = crate::Error;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.to_ascii_lowercase().as_str() {
-            "cpu" => Ok(BackendChoice::Cpu),
-            "wgpu" | "gpu" => Ok(BackendChoice::Wgpu),
-            "auto" => Ok(BackendChoice::Auto),
-            _ => Err(crate::Error::UnknownBackend(s.to_string())),
-        }
-    }
-}
-
-impl fmt::Display for BackendChoice {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            BackendChoice::Cpu => "cpu",
-            BackendChoice::Wgpu => "wgpu",
-            BackendChoice::Auto => "auto",
-        })
     }
 }
 
@@ -108,39 +77,15 @@ impl fmt::Debug for AnyModel {
 }
 
 impl AnyBackend {
-    /// Creates the backend `choice` asks for, with a note saying which and why.
-    /// `Wgpu` without an adapter is an error ([`BackendError::NoAdapter`]); `Auto` falls back
-    /// to the CPU and says why.
-    pub fn select(choice: BackendChoice) -> Result<(AnyBackend, String), BackendError> {
-        match choice {
-            BackendChoice::Cpu => Ok((AnyBackend::Cpu(Cpu::new()), "cpu requested".into())),
-            BackendChoice::Wgpu => AnyBackend::wgpu().map(|b| (b, "wgpu requested".into())),
-            BackendChoice::Auto => match AnyBackend::wgpu() {
-                Ok(b) => {
-                    let soft = match &b {
-                        #[cfg(feature = "wgpu")]
-                        AnyBackend::Wgpu(w) if w.adapter().device_type == "Cpu" => {
-                            " (a software adapter)"
-                        }
-                        _ => "",
-                    };
-                    Ok((b, format!("auto: chose wgpu, an adapter exists{soft}")))
-                }
-                Err(e) => Ok((
-                    AnyBackend::Cpu(Cpu::new()),
-                    format!("auto: chose the cpu because wgpu is unavailable: {e}"),
-                )),
-            },
-        }
-    }
-
+    /// The wgpu backend on the primary APIs ([`nerf_asset_wgpu::WgpuOptions::primary`]).
     #[cfg(feature = "wgpu")]
-    fn wgpu() -> Result<AnyBackend, BackendError> {
-        nerf_asset_wgpu::Wgpu::new().map(AnyBackend::Wgpu)
+    pub(crate) fn open_wgpu() -> Result<AnyBackend, BackendError> {
+        nerf_asset_wgpu::Wgpu::with_options(&nerf_asset_wgpu::WgpuOptions::primary())
+            .map(AnyBackend::Wgpu)
     }
 
     #[cfg(not(feature = "wgpu"))]
-    fn wgpu() -> Result<AnyBackend, BackendError> {
+    pub(crate) fn open_wgpu() -> Result<AnyBackend, BackendError> {
         Err(BackendError::NoAdapter(
             "nerf-asset was built without the wgpu feature".into(),
         ))
@@ -151,6 +96,53 @@ impl AnyBackend {
             AnyBackend::Cpu(_) => BackendKind::Cpu,
             #[cfg(feature = "wgpu")]
             AnyBackend::Wgpu(_) => BackendKind::Wgpu,
+        }
+    }
+
+    /// The adapter's one-line description (wgpu), or the CPU backend's name.
+    pub fn name_line(&self) -> String {
+        match self {
+            AnyBackend::Cpu(b) => b.name(),
+            #[cfg(feature = "wgpu")]
+            AnyBackend::Wgpu(w) => w.adapter().describe(),
+        }
+    }
+
+    /// Whether the backend can time its GPU work ([`AnyBackend::render_timed`]): wgpu on an
+    /// adapter with timestamp queries.
+    pub fn has_timestamps(&self) -> bool {
+        match self {
+            AnyBackend::Cpu(_) => false,
+            #[cfg(feature = "wgpu")]
+            AnyBackend::Wgpu(w) => w.has_timestamps(),
+        }
+    }
+
+    /// [`Backend::render`] plus the GPU time of its compute passes where the backend can
+    /// measure it ([`AnyBackend::has_timestamps`]), for benchmarks.
+    pub fn render_timed(
+        &self,
+        m: &AnyModel,
+        camera: &Camera,
+        o: &RenderOptions,
+    ) -> Result<(Image, Option<std::time::Duration>), BackendError> {
+        match (self, m) {
+            (AnyBackend::Cpu(b), AnyModel::Cpu(pm)) => b.render(pm, camera, o).map(|i| (i, None)),
+            #[cfg(feature = "wgpu")]
+            (AnyBackend::Wgpu(b), AnyModel::Wgpu(pm)) => {
+                b.render_timed(pm, camera, o).map(|(i, t)| (i, t.gpu))
+            }
+            #[allow(unreachable_patterns)]
+            _ => Err(mismatch()),
+        }
+    }
+
+    /// Whether this is wgpu on a software adapter (lavapipe, llvmpipe, SwiftShader).
+    pub fn is_software_adapter(&self) -> bool {
+        match self {
+            AnyBackend::Cpu(_) => false,
+            #[cfg(feature = "wgpu")]
+            AnyBackend::Wgpu(w) => w.adapter().device_type == "Cpu",
         }
     }
 }
@@ -191,13 +183,24 @@ impl Backend for AnyBackend {
         }
     }
 
-    fn render(
+    fn render_controlled(
         &self,
         m: &AnyModel,
         camera: &Camera,
         o: &RenderOptions,
+        control: &Control,
     ) -> Result<Image, BackendError> {
-        forward!(self, m, b, pm => b.render(pm, camera, o))
+        forward!(self, m, b, pm => b.render_controlled(pm, camera, o, control))
+    }
+
+    fn query(
+        &self,
+        m: &AnyModel,
+        model: &Model,
+        pts: &[Vec3],
+        dirs: Option<&[Vec3]>,
+    ) -> Result<QueryOutput, BackendError> {
+        forward!(self, m, b, pm => b.query(pm, model, pts, dirs))
     }
 
     fn hash_indices(

@@ -1,9 +1,8 @@
 //! `nerf-asset adapters`: the GPU adapters wgpu sees, and which one `--backend auto` takes.
 
 use anyhow::Result;
-use nerf_asset::wgpu;
+use nerf_asset::{BackendChoice, Engine};
 
-use crate::engine::{AnyBackend, BackendChoice};
 use crate::exit::Status;
 
 #[derive(clap::Args, Debug)]
@@ -14,13 +13,9 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<Status> {
-    let list = wgpu::adapters();
-    let auto = match AnyBackend::pick(BackendChoice::Auto) {
-        Ok((b, note)) => format!(
-            "{}{}",
-            b.name(),
-            note.map(|n| format!(" ({n})")).unwrap_or_default()
-        ),
+    let list = nerf_asset::adapters();
+    let auto = match Engine::new(BackendChoice::Auto) {
+        Ok(engine) => format!("{} ({})", engine.name(), engine.note()),
         Err(e) => format!("error: {e:#}"),
     };
     if args.json {

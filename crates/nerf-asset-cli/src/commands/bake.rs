@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use nerf_asset_tools::bake::{self, BakeOptions};
 
 use super::common;
-use crate::engine::{with_backend, ComputeArgs};
+use crate::compute::ComputeArgs;
 use crate::exit::Status;
 use crate::output;
 use crate::progress::{self, duration};
@@ -62,27 +62,29 @@ pub fn run(args: &Args) -> Result<Status> {
     output::require_gltf(&args.output)?;
     output::check_writable(&args.output, &[&args.input], args.force)?;
     let conventions = args.compute.conventions()?;
-    let document = common::load_document(&args.input)?;
-    let mut doc = document;
-    let index = common::node_position(&args.input, &doc, args.node)?;
+    let file = common::open(&args.input)?;
+    let index = file.node_position(args.node)?;
+    let mut doc = file.document;
     let options = BakeOptions {
         density_shape: args.density_shape,
         distance_shape: args.distance_shape,
-        cancel: Some(crate::cancel::flag()),
+        cancel: Some(crate::cancel::token().clone()),
     };
     let bar = progress::bar(0, "bake");
     let mut on_progress = progress::bake_reporter(&bar);
     let node_index = doc.nodes[index].node_index;
-    let ((asset, report), backend) = args.compute.run(|backend| {
-        with_backend!(backend, b => bake::bake(
-            b,
-            &doc.nodes[index].asset,
-            &conventions,
-            &options,
-            &mut on_progress,
-        ))
-        .with_context(|| format!("{}: node {node_index}", args.input.display()))
-    })?;
+    let mut engine = args.compute.engine()?;
+    let (asset, report) = engine
+        .run(|b| {
+            bake::bake(
+                b,
+                &doc.nodes[index].asset,
+                &conventions,
+                &options,
+                &mut on_progress,
+            )
+        })
+        .with_context(|| format!("{}: node {node_index}", args.input.display()))?;
     bar.finish_and_clear();
     doc.nodes[index].asset = asset;
     output::atomically(&args.output, |tmp| Ok(doc.write_path(tmp)?))?;
@@ -100,7 +102,7 @@ pub fn run(args: &Args) -> Result<Status> {
         report.distance_max,
         duration(std::time::Duration::from_secs_f64(report.distance_seconds)),
         duration(start.elapsed()),
-        backend.name()
+        engine.name()
     );
     Ok(Status::Success)
 }

@@ -11,14 +11,15 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
-use nerf_asset_core::{
-    resolve_orbit, Backend, BackendError, Camera, CameraRequest, Image, Model, RenderOptions,
+use nerf_asset::{
+    resolve_orbit, AnyBackend, Backend, BackendError, Camera, CameraRequest, Model, QueryOutput,
+    RenderOptions,
 };
 use nerf_asset_tools::compare::uniform_points;
 use serde::Serialize;
 
 use super::common;
-use crate::engine::{AnyBackend, ComputeArgs};
+use crate::compute::ComputeArgs;
 use crate::exit::Status;
 use crate::progress::{self, duration};
 
@@ -178,10 +179,6 @@ fn process_cpu() -> Option<Duration> {
     Some(Duration::from_millis(ticks * 10))
 }
 
-/// A render returning the image and the GPU time of its passes, where measured.
-type TimedRender<'a, M> =
-    &'a dyn Fn(&M, &Camera, &RenderOptions) -> Result<(Image, Option<Duration>), BackendError>;
-
 struct Setup<'a> {
     args: &'a Args,
     model: &'a Model,
@@ -191,11 +188,7 @@ struct Setup<'a> {
 }
 
 /// Every stage on one backend.
-fn run_stages<B: Backend>(
-    b: &B,
-    s: &Setup<'_>,
-    render: TimedRender<'_, B::Model>,
-) -> Result<(f64, Vec<StageFigure>, u64)> {
+fn run_stages(b: &AnyBackend, s: &Setup<'_>) -> Result<(f64, Vec<StageFigure>, u64)> {
     let (args, model, tick) = (s.args, s.model, s.tick);
     let t = Instant::now();
     let prepared = b.prepare(model).context("preparing the model")?;
@@ -206,12 +199,7 @@ fn run_stages<B: Backend>(
         .into_iter()
         .map(|d| if d.length() > 1e-3 { d } else { Vec3::X })
         .collect();
-    let spatial = b.spatial(&prepared, &pts)?;
-    let stride = model.spatial_outputs().max(1);
-    let feats: Vec<f32> = spatial
-        .chunks(stride)
-        .flat_map(|c| c.get(4..).unwrap_or(&[]).to_vec())
-        .collect();
+    let feats = QueryOutput::raw_features(&b.spatial(&prepared, &pts)?, model);
     let k = ((n as f64).cbrt().round() as usize).max(1);
     let reps = args.reps;
     let items = n as u64;
@@ -226,12 +214,7 @@ fn run_stages<B: Backend>(
             b.view(&prepared, &feats, &dirs).map(|_| None)
         })?,
         time_stage("query", items, "points", reps, tick, || {
-            let s = b.spatial(&prepared, &pts)?;
-            let f: Vec<f32> = s
-                .chunks(stride)
-                .flat_map(|c| c.get(4..).unwrap_or(&[]).to_vec())
-                .collect();
-            b.view(&prepared, &f, &dirs).map(|_| None)
+            b.query(&prepared, model, &pts, Some(&dirs)).map(|_| None)
         })?,
         time_stage(
             "density probe",
@@ -248,7 +231,7 @@ fn run_stages<B: Backend>(
     let rays = args.width as u64 * args.height as u64 * args.spp as u64;
     let mut evaluated = Vec::new();
     out.push(time_stage("render", rays, "rays", reps, tick, || {
-        let (img, gpu) = render(&prepared, &s.camera, &s.options)?;
+        let (img, gpu) = b.render_timed(&prepared, &s.camera, &s.options)?;
         evaluated.push(img.stats.samples_evaluated as f64);
         Ok(gpu)
     })?);
@@ -303,12 +286,13 @@ pub fn run(args: &Args) -> Result<Status> {
     let start = Instant::now();
     check_args(args)?;
     let conventions = args.compute.conventions()?;
-    let document = common::load_document(&args.file)?;
-    let node = common::select_node(&args.file, &document, args.node)?;
+    let file = common::open(&args.file)?;
+    let node = file.node(args.node)?;
     let asset = &node.asset;
     let model = Model::new(asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
-    let backend = args.compute.backend()?;
+    let engine = args.compute.engine()?;
+    let backend = engine.backend();
 
     let mut options = RenderOptions::from_asset(asset);
     options.spp = args.spp;
@@ -336,18 +320,8 @@ pub fn run(args: &Args) -> Result<Status> {
         options,
         tick: &tick,
     };
-    let (timestamps, (prepare_ms, stages, samples_evaluated)) = match &backend {
-        AnyBackend::Cpu(b) => (
-            false,
-            run_stages(b, &setup, &|m, c, o| b.render(m, c, o).map(|i| (i, None)))?,
-        ),
-        AnyBackend::Wgpu(b) => (
-            b.has_timestamps(),
-            run_stages(b, &setup, &|m, c, o| {
-                b.render_timed(m, c, o).map(|(i, t)| (i, t.gpu))
-            })?,
-        ),
-    };
+    let timestamps = backend.has_timestamps();
+    let (prepare_ms, stages, samples_evaluated) = run_stages(backend, &setup)?;
     bar.finish_and_clear();
     let report = Report {
         file: args.file.display().to_string(),

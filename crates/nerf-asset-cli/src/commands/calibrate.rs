@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use nerf_asset_tools::calibrate::{self, CalibrateOptions};
 
 use super::common;
-use crate::engine::{with_backend, ComputeArgs};
+use crate::compute::ComputeArgs;
 use crate::exit::Status;
 use crate::output;
 use crate::progress::duration;
@@ -50,16 +50,16 @@ pub fn run(args: &Args) -> Result<Status> {
     }
     // `--conventions` supplies the choices calibration cannot recover (view encoding, colour mode, bbox order).
     let base = args.compute.conventions()?;
-    let document = common::load_document(&args.file)?;
-    let node = common::select_node(&args.file, &document, args.node)?;
+    let file = common::open(&args.file)?;
+    let node = file.node(args.node)?;
     let options = CalibrateOptions {
         samples: args.samples,
         seed: args.seed,
     };
-    let (cal, backend) = args.compute.run(|backend| {
-        with_backend!(backend, b => calibrate::calibrate(b, &node.asset, &base, &options))
-            .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))
-    })?;
+    let mut engine = args.compute.engine()?;
+    let cal = engine
+        .run(|b| calibrate::calibrate(b, &node.asset, &base, &options))
+        .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&cal)?);
     } else {
@@ -101,7 +101,7 @@ pub fn run(args: &Args) -> Result<Status> {
             cal.rows.first().map_or("-", |r| r.label.as_str()),
             cal.runner_up_mean.map_or("-".into(), |m| format!("{m:.3}")),
             duration(start.elapsed()),
-            backend.name()
+            engine.name()
         );
     }
     if let Some(c) = &args.write_conventions {

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use nerf_asset_tools::check_density::{self, CheckOptions, ErrorStats};
 
 use super::common;
-use crate::engine::{with_backend, ComputeArgs};
+use crate::compute::ComputeArgs;
 use crate::exit::Status;
 
 #[derive(clap::Args, Debug)]
@@ -35,16 +35,17 @@ pub fn run(args: &Args) -> Result<Status> {
         anyhow::bail!("--samples: must be at least 1");
     }
     let conventions = args.compute.conventions()?;
-    let document = common::load_document(&args.file)?;
-    let node = common::select_node(&args.file, &document, args.node)?;
+    let file = common::open(&args.file)?;
+    let node = file.node(args.node)?;
     let options = CheckOptions {
         samples: args.samples,
         seed: args.seed,
     };
-    let (report, _backend) = args.compute.run(|backend| {
-        with_backend!(backend, b => check_density::check_density(b, &node.asset, &conventions, &options))
-            .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))
-    })?;
+    let report = args
+        .compute
+        .engine()?
+        .run(|b| check_density::check_density(b, &node.asset, &conventions, &options))
+        .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -2,78 +2,27 @@
 
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
-use nerf_asset_format::{AssetNode, Document, Limits, Loaded};
+use anyhow::{bail, Result};
+use nerf_asset::AssetFile;
 
-/// Loads a file with the default limits; the error is one line naming the file and field.
-pub fn load(path: &Path) -> Result<Loaded> {
-    if path.is_dir() {
-        bail!(
-            "{}: is a directory, expected a .gltf or .glb file",
-            path.display()
-        );
-    }
-    let loaded = Document::from_path(path, &Limits::default())?;
-    if loaded.document.nodes.is_empty() {
-        bail!(
-            "{}: no node carries the {} extension",
-            path.display(),
-            nerf_asset_format::EXTENSION_NAME
-        );
-    }
-    Ok(loaded)
+/// Opens `path` through the engine ([`nerf_asset::open`]: default limits, at least one
+/// extension node; errors are one line naming the file and field) and prints its warnings on
+/// stderr, one line each: the prelude every command that works on one asset shares.
+pub fn open(path: &Path) -> Result<AssetFile> {
+    let file = open_quietly(path)?;
+    print_warnings(&file);
+    Ok(file)
 }
 
-/// Prints the load's warnings on stderr, one line each.
-/// Loads `path`, prints its warnings on stderr and returns the document: the prelude every
-/// command that works on one asset shares.
-pub fn load_document(path: &Path) -> Result<Document> {
-    let loaded = load(path)?;
-    print_warnings(path, &loaded);
-    Ok(loaded.document)
+/// [`open`] without printing the warnings (`inspect --json` reports them itself).
+pub fn open_quietly(path: &Path) -> Result<AssetFile> {
+    Ok(nerf_asset::open(path)?)
 }
 
-pub fn print_warnings(path: &Path, loaded: &Loaded) {
-    for p in loaded.report.warnings() {
-        eprintln!("warning: {}: {p}", path.display());
+pub fn print_warnings(file: &AssetFile) {
+    for p in file.warnings() {
+        eprintln!("warning: {}: {p}", file.path.display());
     }
-}
-
-/// The extension node with glTF node index `node`, or the first one.
-pub fn select_node<'a>(
-    path: &Path,
-    doc: &'a Document,
-    node: Option<usize>,
-) -> Result<&'a AssetNode> {
-    match node {
-        None => doc
-            .nodes
-            .first()
-            .with_context(|| format!("{}: no extension node", path.display())),
-        Some(i) => doc
-            .nodes
-            .iter()
-            .find(|n| n.node_index == i)
-            .with_context(|| {
-                let have: Vec<String> =
-                    doc.nodes.iter().map(|n| n.node_index.to_string()).collect();
-                format!(
-                    "{}: --node {i}: node {i} does not carry the extension (extension nodes: {})",
-                    path.display(),
-                    have.join(", ")
-                )
-            }),
-    }
-}
-
-/// The position in `doc.nodes` of the extension node with glTF node index `node` (default: 0).
-pub fn node_position(path: &Path, doc: &Document, node: Option<usize>) -> Result<usize> {
-    let n = select_node(path, doc, node)?;
-    Ok(doc
-        .nodes
-        .iter()
-        .position(|m| m.node_index == n.node_index)
-        .unwrap_or(0))
 }
 
 /// `nodes[0].extensions.ADOBE_nerf_asset.hash_grid` as an RFC 6901 JSON pointer

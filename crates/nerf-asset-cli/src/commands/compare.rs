@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use nerf_asset_tools::compare::{compare_files, fixture_files, CompareOptions};
 
-use crate::engine::{read_conventions, AnyBackend, BackendChoice};
+use crate::compute::{read_conventions, BackendArg};
 use crate::exit::Status;
 use crate::progress::{self, duration};
 
@@ -23,11 +23,11 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// The reference backend.
-    #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]
-    pub backend_a: BackendChoice,
+    #[arg(long, value_enum, default_value_t = BackendArg::Cpu)]
+    pub backend_a: BackendArg,
     /// The backend checked against it.
-    #[arg(long, value_enum, default_value_t = BackendChoice::Wgpu)]
-    pub backend_b: BackendChoice,
+    #[arg(long, value_enum, default_value_t = BackendArg::Wgpu)]
+    pub backend_b: BackendArg,
     /// Render width per asset.
     #[arg(long, default_value_t = 64)]
     pub width: u32,
@@ -81,12 +81,13 @@ fn files(args: &Args) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn backend(which: &str, choice: BackendChoice) -> Result<nerf_asset::AnyBackend> {
-    let (b, note) = AnyBackend::pick(choice).with_context(|| format!("--backend-{which}"))?;
-    if let Some(n) = note {
-        eprintln!("note: --backend-{which}: {n}");
+fn backend(which: &str, choice: BackendArg) -> Result<nerf_asset::AnyBackend> {
+    let engine =
+        nerf_asset::Engine::new(choice.into()).with_context(|| format!("--backend-{which}"))?;
+    if choice == BackendArg::Auto {
+        eprintln!("note: --backend-{which}: {}", engine.note());
     }
-    Ok(b.into_facade())
+    Ok(engine.backend().clone())
 }
 
 pub fn run(args: &Args) -> Result<Status> {

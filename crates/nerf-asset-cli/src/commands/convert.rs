@@ -26,7 +26,7 @@ pub fn run(args: &Args) -> Result<Status> {
     output::require_gltf(&args.output)?;
     let ext = output::extension(&args.output)?;
     output::check_writable(&args.output, &[&args.input], args.force)?;
-    let document = common::load_document(&args.input)?;
+    let document = common::open(&args.input)?.document;
     output::atomically(&args.output, |tmp| Ok(document.write_path(tmp)?))?;
     let size = std::fs::metadata(&args.output)
         .map(|m| m.len())

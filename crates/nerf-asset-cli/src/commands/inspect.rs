@@ -4,7 +4,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
-use nerf_asset_format::{Asset, AssetNode, Grid, Layer, Loaded};
+use nerf_asset::format::{Asset, AssetNode, Grid, Layer};
+use nerf_asset::AssetFile;
 use serde_json::{json, Value};
 
 use super::common;
@@ -26,17 +27,17 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<Status> {
     let start = Instant::now();
     let size = std::fs::metadata(&args.file).map(|m| m.len()).unwrap_or(0);
-    let loaded = common::load(&args.file)?;
+    let loaded = common::open_quietly(&args.file)?;
     let wall = start.elapsed();
     let nodes: Vec<&AssetNode> = match args.node {
-        Some(n) => vec![common::select_node(&args.file, &loaded.document, Some(n))?],
+        Some(n) => vec![loaded.node(Some(n))?],
         None => loaded.document.nodes.iter().collect(),
     };
     let info = overview(args, size, &loaded, &nodes, wall);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&info)?);
     } else {
-        common::print_warnings(&args.file, &loaded);
+        common::print_warnings(&loaded);
         print_text(&info);
     }
     Ok(Status::Success)
@@ -167,7 +168,7 @@ fn asset_info(node: &AssetNode) -> Value {
 fn overview(
     args: &Args,
     size: u64,
-    loaded: &Loaded,
+    loaded: &AssetFile,
     nodes: &[&AssetNode],
     wall: std::time::Duration,
 ) -> Value {

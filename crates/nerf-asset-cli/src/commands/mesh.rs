@@ -46,9 +46,9 @@ pub fn run(args: &Args) -> Result<Status> {
         Some(_) => Some(Up::Z),
         None => None,
     };
-    let document = common::load_document(&args.file)?;
-    let doc = &document;
-    let index = common::node_position(&args.file, doc, args.node)?;
+    let file = common::open(&args.file)?;
+    let index = file.node_position(args.node)?;
+    let doc = &file.document;
     let tri = mesh::stored_mesh(doc, index).with_context(|| {
         format!(
             "{}: node {}",

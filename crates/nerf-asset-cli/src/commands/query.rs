@@ -5,11 +5,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use nerf_asset_core::{Backend, Model};
+use nerf_asset::{Backend, Model};
 use nerf_asset_tools::query_io;
 
 use super::common;
-use crate::engine::{with_backend, ComputeArgs};
+use crate::compute::ComputeArgs;
 use crate::exit::Status;
 use crate::output;
 use crate::progress::{self, duration};
@@ -45,26 +45,26 @@ pub fn run(args: &Args) -> Result<Status> {
     }
     output::check_writable(&args.out, &inputs, args.force)?;
     let conventions = args.compute.conventions()?;
-    let document = common::load_document(&args.file)?;
-    let node = common::select_node(&args.file, &document, args.node)?;
+    let file = common::open(&args.file)?;
+    let node = file.node(args.node)?;
     let model = Model::new(&node.asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
+    let mut engine = args.compute.engine()?;
     let bar = progress::spinner("query");
-    let (summary, backend) = args.compute.run(|backend| {
-        output::atomically(&args.out, |tmp| {
-            with_backend!(backend, b => {
-                let prepared = b.prepare(&model)?;
-                Ok(query_io::run_query(
-                    b,
-                    &model,
-                    &prepared,
-                    &args.points,
-                    args.dirs.as_deref(),
-                    tmp,
-                    &mut |done| bar.set_position(done),
-                )?)
-            })
-        })
+    // Under `auto` a device fault reruns the query on the cpu into the same temporary file.
+    let summary = output::atomically(&args.out, |tmp| {
+        Ok(engine.run(|b| {
+            let prepared = b.prepare(&model)?;
+            query_io::run_query(
+                b,
+                &model,
+                &prepared,
+                &args.points,
+                args.dirs.as_deref(),
+                tmp,
+                &mut |done| bar.set_position(done),
+            )
+        })?)
     })?;
     bar.finish_and_clear();
     let took = start.elapsed();
@@ -79,7 +79,7 @@ pub fn run(args: &Args) -> Result<Status> {
         },
         duration(took),
         progress::rate(summary.points as f64, took),
-        backend.name()
+        engine.name()
     );
     Ok(Status::Success)
 }

@@ -8,7 +8,7 @@ use anyhow::{bail, Result};
 use nerf_asset_tools::mesh::{self, MeshFormat, Progress, ReconstructOptions, Stage};
 
 use super::common;
-use crate::engine::{with_backend, ComputeArgs};
+use crate::compute::ComputeArgs;
 use crate::exit::Status;
 use crate::output;
 use crate::progress::{self, duration};
@@ -48,9 +48,9 @@ pub fn run(args: &Args) -> Result<Status> {
     }
     output::check_writable(&args.output, &[&args.file], args.force)?;
     let conventions = args.compute.conventions()?;
-    let document = common::load_document(&args.file)?;
-    let mut doc = document;
-    let index = common::node_position(&args.file, &doc, args.node)?;
+    let file = common::open(&args.file)?;
+    let index = file.node_position(args.node)?;
+    let mut doc = file.document;
     let options = ReconstructOptions {
         resolution: args.resolution,
         target_faces: args.target_faces,
@@ -66,15 +66,18 @@ pub fn run(args: &Args) -> Result<Status> {
             Stage::Simplify => "simplifying",
         });
     };
-    let (tri, backend) = args.compute.run(|backend| {
-        Ok(with_backend!(backend, b => mesh::reconstruct_node(
+    // A device fault under `auto` reruns the reconstruction on the cpu (the typed
+    // `MeshError::Backend` says it was one).
+    let mut engine = args.compute.engine()?;
+    let tri = engine.run(|b| {
+        mesh::reconstruct_node(
             b,
             &mut doc,
             index,
             &conventions,
             &options,
             &mut on_progress,
-        ))?)
+        )
     })?;
     bar.finish_and_clear();
     match format {
@@ -100,7 +103,7 @@ pub fn run(args: &Args) -> Result<Status> {
         },
         args.resolution,
         duration(start.elapsed()),
-        backend.name()
+        engine.name()
     );
     Ok(Status::Success)
 }

@@ -5,13 +5,13 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use nerf_asset_core::{
-    resolve_orbit, Camera, CameraRequest, Image, Model, RenderOptions, RenderStats,
+use nerf_asset::{
+    resolve_orbit, Camera, CameraRequest, Control, Image, RenderOptions, RenderStats, Scene,
 };
 use nerf_asset_tools::images::{self, BitDepth, FloatImage};
 
 use super::common;
-use crate::engine::{ComputeArgs, Engine};
+use crate::compute::ComputeArgs;
 use crate::exit::Status;
 use crate::output;
 use crate::progress::{self, duration};
@@ -43,7 +43,7 @@ pub struct Args {
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub lookat: Option<[f32; 3]>,
     /// Vertical field of view in degrees.
-    #[arg(long, default_value_t = nerf_asset_core::camera::DEFAULT_FOV_DEG)]
+    #[arg(long, default_value_t = nerf_asset::core::camera::DEFAULT_FOV_DEG)]
     pub fov: f32,
     /// Background R,G,B in [0, 1] (default: the asset's background_color).
     #[arg(long, value_parser = parse_vec3)]
@@ -203,13 +203,15 @@ pub fn run(args: &Args) -> Result<Status> {
         ensure_ffmpeg()?;
     }
 
-    let document = common::load_document(&args.file)?;
-    let node = common::select_node(&args.file, &document, args.node)?;
+    let file = common::open(&args.file)?;
+    let node = file.node(args.node)?;
     let asset = &node.asset;
     let conventions = args.compute.conventions()?;
-    let model = Model::new(asset, &conventions)
+    let mut scene = args
+        .compute
+        .engine()?
+        .prepare(asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
-    let mut engine = args.compute.engine(&model)?;
 
     let mut options = RenderOptions::from_asset(asset);
     options.spp = args.spp;
@@ -252,8 +254,9 @@ pub fn run(args: &Args) -> Result<Status> {
         BitDepth::Eight
     };
     let frames_total = azimuths.len();
-    let tiles = nerf_asset_cpu::tile_count(args.width, args.height);
-    let bar = progress::bar((tiles * frames_total) as u64, "render");
+    // Both backends report progress in pixels.
+    let pixels = args.width as u64 * args.height as u64;
+    let bar = progress::bar(pixels * frames_total as u64, "render");
     let mut stats = RenderStats::default();
     let mut gif_frames = Vec::new();
     let mut mp4 = None;
@@ -276,10 +279,13 @@ pub fn run(args: &Args) -> Result<Status> {
         }
         let camera = Camera::orbit(&params, args.width, args.height);
         let t = Instant::now();
-        let done_before = (i * tiles) as u64;
-        let image = engine.render(&camera, &options, &|done, _total| {
-            bar.set_position(done_before + done as u64);
-        })?;
+        let done_before = i as u64 * pixels;
+        let on_progress = |done: usize, _total: usize| bar.set_position(done_before + done as u64);
+        // Ctrl-C stops the frame within a band of tiles (cpu) or a batch of dispatches (wgpu).
+        let control = Control::new()
+            .cancel(crate::cancel::token())
+            .progress(&on_progress);
+        let image = scene.render(&camera, &options, &control)?;
         render_time += t.elapsed();
         stats.add(&image.stats);
         match sink {
@@ -333,7 +339,7 @@ pub fn run(args: &Args) -> Result<Status> {
     }
     print_summary(
         args,
-        &engine,
+        &scene,
         frames_total,
         &stats,
         render_time,
@@ -384,7 +390,7 @@ fn encode_frame(image: &Image, alpha: bool, depth: BitDepth) -> Result<Vec<u8>> 
 
 fn print_summary(
     args: &Args,
-    engine: &Engine,
+    scene: &Scene,
     frames: usize,
     stats: &RenderStats,
     render: Duration,
@@ -405,7 +411,7 @@ fn print_summary(
         stats.samples_evaluated as f64 / rays,
         100.0 * stats.skipped_occupancy as f64 / steps,
         stats.skipped_distance,
-        engine.name()
+        scene.name()
     );
 }
 

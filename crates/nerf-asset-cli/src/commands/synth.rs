@@ -5,10 +5,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Result};
-use nerf_asset_format::Document;
+use nerf_asset::format::Document;
 use nerf_asset_tools::synth::{self, SynthKind, SynthSpec};
 
-use crate::engine::{with_backend, ComputeArgs};
+use crate::compute::ComputeArgs;
 use crate::exit::Status;
 use crate::output;
 use crate::progress::{self, bytes, duration};
@@ -45,9 +45,8 @@ pub fn run(args: &Args) -> Result<Status> {
         .with_conventions(args.compute.conventions()?);
     let bar = progress::bar(0, "bake");
     let mut on_progress = progress::bake_reporter(&bar);
-    let ((asset, report), backend) = args.compute.run(|backend| {
-        Ok(with_backend!(backend, b => synth::synthesize(b, &spec, &mut on_progress))?)
-    })?;
+    let mut engine = args.compute.engine()?;
+    let (asset, report) = engine.run(|b| synth::synthesize(b, &spec, &mut on_progress))?;
     bar.finish_and_clear();
     let doc = Document::from_asset(asset);
     output::atomically(&args.output, |tmp| Ok(doc.write_path(tmp)?))?;
@@ -63,7 +62,7 @@ pub fn run(args: &Args) -> Result<Status> {
         report.occupied_nodes,
         report.distance_shape,
         duration(start.elapsed()),
-        backend.name()
+        engine.name()
     );
     Ok(Status::Success)
 }

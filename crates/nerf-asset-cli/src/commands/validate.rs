@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Result};
-use nerf_asset_format::{validate_path, Limits, Report, Severity};
+use nerf_asset::format::{validate_path, Limits, Report, Severity};
 use serde_json::json;
 
 use super::common::json_pointer;

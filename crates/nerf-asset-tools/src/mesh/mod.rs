@@ -44,8 +44,14 @@ pub enum MeshError {
     NoMesh,
     #[error("invalid option: {0}")]
     Option(String),
+    /// The backend failed while sampling the field (typed, so `auto` can fall back).
     #[error("backend failure while sampling the field: {0}")]
-    Backend(String),
+    Backend(#[from] nerf_asset_core::BackendError),
+    #[error(transparent)]
+    Core(#[from] nerf_asset_core::CoreError),
+    /// The backend answered with the wrong number of values (a backend bug).
+    #[error("backend failure while sampling the field: {0}")]
+    Field(String),
     #[error("simplification failed: {0}")]
     Simplify(String),
     #[error("cannot build the glTF document: {0}")]
@@ -58,4 +64,13 @@ pub enum MeshError {
         #[source]
         source: std::io::Error,
     },
+}
+
+impl nerf_asset::DeviceFault for MeshError {
+    fn device_fault(&self) -> Option<&nerf_asset_core::BackendError> {
+        match self {
+            MeshError::Backend(b) => b.device_fault(),
+            _ => None,
+        }
+    }
 }

@@ -112,10 +112,8 @@ pub fn reconstruct_node<B: Backend>(
     progress: &mut dyn FnMut(Progress),
 ) -> Result<TriMesh, MeshError> {
     let asset = &node_ref(doc, node)?.asset;
-    let model = Model::new(asset, conventions).map_err(|e| MeshError::Backend(e.to_string()))?;
-    let prepared = backend
-        .prepare(&model)
-        .map_err(|e| MeshError::Backend(e.to_string()))?;
+    let model = Model::new(asset, conventions)?;
+    let prepared = backend.prepare(&model)?;
     let mesh = reconstruct(backend, &prepared, &model, options, progress)?;
     drop(prepared);
     store_mesh(doc, node, &mesh)?;

@@ -98,14 +98,12 @@ pub fn reconstruct<B: Backend>(
     let tau = model.sigma_threshold.ln();
     let stride = model.spatial_outputs();
     if stride == 0 {
-        return Err(MeshError::Backend("spatial MLP has no outputs".into()));
+        return Err(MeshError::Field("spatial MLP has no outputs".into()));
     }
     let field = |pts: &[Vec3]| -> Result<Vec<f32>, MeshError> {
-        let s = backend
-            .spatial(prepared, pts)
-            .map_err(|e| MeshError::Backend(e.to_string()))?;
+        let s = backend.spatial(prepared, pts)?;
         if s.len() != pts.len() * stride {
-            return Err(MeshError::Backend(format!(
+            return Err(MeshError::Field(format!(
                 "backend {} returned {} spatial values for {} points of stride {stride}",
                 backend.name(),
                 s.len(),
@@ -364,7 +362,7 @@ fn sample(
         for (chunk, idx) in pts.chunks(batch_points).zip(dst.chunks(batch_points)) {
             let values = field(chunk)?;
             if values.len() != chunk.len() {
-                return Err(MeshError::Backend(format!(
+                return Err(MeshError::Field(format!(
                     "field returned {} values for {} points",
                     values.len(),
                     chunk.len()
