@@ -200,13 +200,23 @@ fn convert_round_trips_and_refuses_to_overwrite() {
     let dir = tempfile::tempdir().unwrap();
     let src = fixture("valid/all-optional.gltf");
     let glb = dir.path().join("a.glb");
-    let out = run(["convert".as_ref(), src.as_os_str(), glb.as_os_str()]);
+    let out = run([
+        "convert".as_ref(),
+        src.as_os_str(),
+        "-o".as_ref(),
+        glb.as_os_str(),
+    ]);
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert!(out.stdout.contains("wrote"), "{}", out.stdout);
     assert_eq!(&std::fs::read(&glb).unwrap()[..4], b"glTF");
 
     let back = dir.path().join("b.gltf");
-    let out = run(["convert".as_ref(), glb.as_os_str(), back.as_os_str()]);
+    let out = run([
+        "convert".as_ref(),
+        glb.as_os_str(),
+        "-o".as_ref(),
+        back.as_os_str(),
+    ]);
     assert_eq!(out.code, 0, "{}", out.stderr);
     // Every reported field survives .gltf -> .glb -> .gltf.
     let strip = |mut v: Value| {
@@ -229,12 +239,18 @@ fn convert_round_trips_and_refuses_to_overwrite() {
 
     // An existing output is kept unless --force; the input is never overwritten.
     let before = std::fs::read(&glb).unwrap();
-    let out = run(["convert".as_ref(), back.as_os_str(), glb.as_os_str()]);
+    let out = run([
+        "convert".as_ref(),
+        back.as_os_str(),
+        "-o".as_ref(),
+        glb.as_os_str(),
+    ]);
     assert_one_line_failure(&out, 2, "--force");
     assert_eq!(std::fs::read(&glb).unwrap(), before);
     let out = run([
         "convert".as_ref(),
         glb.as_os_str(),
+        "-o".as_ref(),
         glb.as_os_str(),
         "--force".as_ref(),
     ]);
@@ -242,6 +258,7 @@ fn convert_round_trips_and_refuses_to_overwrite() {
     let out = run([
         "convert".as_ref(),
         back.as_os_str(),
+        "--output".as_ref(),
         glb.as_os_str(),
         "--force".as_ref(),
     ]);
@@ -250,6 +267,7 @@ fn convert_round_trips_and_refuses_to_overwrite() {
     let out = run([
         "convert".as_ref(),
         src.as_os_str(),
+        "-o".as_ref(),
         dir.path().join("x.obj").as_os_str(),
     ]);
     assert_one_line_failure(&out, 2, ".obj");
@@ -499,7 +517,7 @@ fn synth_bake_and_check_density_agree() {
         sphere.as_os_str(),
         "--backend".as_ref(),
         "cpu".as_ref(),
-        "--samples".as_ref(),
+        "--nodes-per-class".as_ref(),
         "100".as_ref(),
     ]);
     assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
@@ -593,7 +611,7 @@ fn bench_json(backend: &str) -> Value {
         f.as_os_str(),
         "--backend".as_ref(),
         backend.as_ref(),
-        "--samples".as_ref(),
+        "--points".as_ref(),
         "512".as_ref(),
         "--width".as_ref(),
         "24".as_ref(),
@@ -655,7 +673,7 @@ fn bench_reports_every_stage_on_the_cpu() {
         f.as_os_str(),
         "--backend".as_ref(),
         "cpu".as_ref(),
-        "--samples".as_ref(),
+        "--points".as_ref(),
         "64".as_ref(),
         "--width".as_ref(),
         "8".as_ref(),
@@ -691,7 +709,9 @@ fn bench_on_wgpu_names_the_adapter_and_gpu_time() {
 fn bench_bad_flags_exit_2() {
     let f = fixture("valid/two-spheres.gltf");
     for (flag, value, needle) in [
-        ("--samples", "0", "--samples"),
+        ("--points", "0", "--points"),
+        // The old spelling still parses, and the message names the new one.
+        ("--samples", "0", "--points"),
         ("--spp", "2", "--spp"),
         ("--reps", "0", "--reps"),
         ("--backend", "tpu", "tpu"),
@@ -727,7 +747,7 @@ fn compare_cpu_with_itself_passes_and_writes_the_report() {
         "12".as_ref(),
         "--points".as_ref(),
         "256".as_ref(),
-        "--out".as_ref(),
+        "-o".as_ref(),
         out_dir.as_os_str(),
     ]);
     assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
@@ -776,4 +796,538 @@ fn compare_bad_inputs_exit_2() {
     assert_one_line_failure(&out, 2, "--width");
     let out = run(["compare"]);
     assert_eq!(out.code, 2, "{}", out.stderr);
+}
+
+// ---- One consistent command line (issue 11): -o/--output, old spellings, kinds, negative
+// numbers, exit codes in the help, query's table layouts.
+
+fn text(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn fixture_str(name: &str) -> String {
+    text(&fixture(name))
+}
+
+/// Writes `rows` of x,y,z to a .csv with a header.
+fn write_csv3(path: &Path, rows: &[[f32; 3]]) {
+    let mut s = String::from("x,y,z\n");
+    for r in rows {
+        s.push_str(&format!("{},{},{}\n", r[0], r[1], r[2]));
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+const POINTS: [[f32; 3]; 4] = [
+    [0.0, 0.0, 0.0],
+    [-0.25, 0.5, -0.125],
+    [0.3, -0.6, 0.2],
+    [-0.9, -0.1, 0.45],
+];
+const DIRS: [[f32; 3]; 4] = [
+    [1.0, 0.0, 0.0],
+    [0.0, -3.0, 4.0],
+    [-1.0, -1.0, 0.0],
+    [0.0, 0.0, -2.0],
+];
+
+#[test]
+fn every_writing_command_takes_dash_o_and_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| text(&dir.path().join(name));
+    let (pts, dirs) = (d("p.csv"), d("d.csv"));
+    write_csv3(Path::new(&pts), &POINTS);
+    write_csv3(Path::new(&dirs), &DIRS);
+    let small = fixture_str("valid/random-small.gltf");
+    let mesh = fixture_str("valid/all-optional.gltf");
+    let sphere = fixture_str("valid/sphere.gltf");
+    // (command line without the output flag, output path)
+    let cases: Vec<(Vec<String>, String)> = vec![
+        (vec!["convert".into(), small.clone()], d("c.glb")),
+        (
+            [
+                "render",
+                &small,
+                "--width",
+                "4",
+                "--height",
+                "4",
+                "--backend",
+                "cpu",
+            ]
+            .map(String::from)
+            .to_vec(),
+            d("r.png"),
+        ),
+        (
+            [
+                "query",
+                &small,
+                "--points",
+                &pts,
+                "--dirs",
+                &dirs,
+                "--backend",
+                "cpu",
+            ]
+            .map(String::from)
+            .to_vec(),
+            d("q.csv"),
+        ),
+        (
+            [
+                "bake",
+                &small,
+                "--density-shape",
+                "4",
+                "--distance-shape",
+                "4",
+                "--backend",
+                "cpu",
+            ]
+            .map(String::from)
+            .to_vec(),
+            d("b.gltf"),
+        ),
+        (vec!["mesh".into(), mesh.clone()], d("m.obj")),
+        (
+            [
+                "reconstruct",
+                &small,
+                "--resolution",
+                "6",
+                "--backend",
+                "cpu",
+            ]
+            .map(String::from)
+            .to_vec(),
+            d("rc.obj"),
+        ),
+        (
+            [
+                "calibrate",
+                &sphere,
+                "--sampled-nodes",
+                "32",
+                "--backend",
+                "cpu",
+            ]
+            .map(String::from)
+            .to_vec(),
+            d("conventions.json"),
+        ),
+        (
+            [
+                "compare",
+                &small,
+                "--backend-a",
+                "cpu",
+                "--backend-b",
+                "cpu",
+                "--width",
+                "4",
+                "--height",
+                "4",
+                "--points",
+                "16",
+            ]
+            .map(String::from)
+            .to_vec(),
+            d("cmp"),
+        ),
+    ];
+    for (i, (args, out)) in cases.iter().enumerate() {
+        let command = &args[0];
+        let help = run([command.as_str(), "--help"]);
+        assert!(
+            help.stdout.contains("-o, --output"),
+            "{command} --help: {}",
+            help.stdout
+        );
+        // Alternate the short and long spellings.
+        let flag = if i % 2 == 0 { "-o" } else { "--output" };
+        let mut a = args.clone();
+        a.extend([flag.to_string(), out.clone()]);
+        let r = run(&a);
+        assert_eq!(r.code, 0, "{a:?}: {}", r.stderr);
+        assert!(Path::new(out).exists(), "{a:?} wrote nothing at {out}");
+    }
+    assert!(dir.path().join("cmp/report.json").is_file());
+    let synth_out = d("s.gltf");
+    let r = run([
+        "synth",
+        "sphere",
+        "--output",
+        &synth_out,
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(Path::new(&synth_out).exists());
+    assert!(run(["synth", "--help"]).stdout.contains("-o, --output"));
+}
+
+#[test]
+fn old_spellings_still_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| text(&dir.path().join(name));
+    let small = fixture_str("valid/random-small.gltf");
+    let sphere = fixture_str("valid/sphere.gltf");
+    let pts = d("p.csv");
+    write_csv3(Path::new(&pts), &POINTS);
+
+    // query --out is a visible alias; the others are hidden.
+    let q = d("q.json");
+    let r = run([
+        "query",
+        &small,
+        "--points",
+        &pts,
+        "--out",
+        &q,
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(Path::new(&q).exists());
+    assert!(run(["query", "--help"]).stdout.contains("--out"));
+    // convert IN OUT, the positional spelling; not together with -o.
+    let c = d("c.glb");
+    let r = run(["convert", &small, &c]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let r = run(["convert", &small, &d("x.glb"), "-o", &d("y.glb")]);
+    assert_one_line_failure(&r, 2, "cannot be used with");
+    let r = run(["convert", &small]);
+    assert_one_line_failure(&r, 2, "--output");
+    // calibrate --write-conventions and --samples.
+    let cj = d("c.json");
+    let r = run([
+        "calibrate",
+        &sphere,
+        "--samples",
+        "32",
+        "--write-conventions",
+        &cj,
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(std::fs::read_to_string(&cj).unwrap().contains("grid_mode"));
+    // check-density --samples.
+    let r = run([
+        "check-density",
+        &sphere,
+        "--samples",
+        "16",
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(r.code, 0, "{}{}", r.stdout, r.stderr);
+    // compare --out.
+    let cmp = d("cmp");
+    let r = run([
+        "compare",
+        &small,
+        "--backend-a",
+        "cpu",
+        "--backend-b",
+        "cpu",
+        "--width",
+        "4",
+        "--height",
+        "4",
+        "--points",
+        "16",
+        "--out",
+        &cmp,
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(Path::new(&cmp).join("report.json").is_file());
+    // The help shows only the new names, which say what is sampled.
+    for (command, new, old) in [
+        ("bench", "--points", "--samples"),
+        ("check-density", "--nodes-per-class", "--samples"),
+        ("calibrate", "--sampled-nodes", "--samples"),
+        ("calibrate", "--output", "--write-conventions"),
+        ("compare", "--output", "--out "),
+    ] {
+        let h = run([command, "--help"]).stdout;
+        assert!(h.contains(new), "{command}: {h}");
+        assert!(!h.contains(old), "{command} shows {old}: {h}");
+    }
+    // convert's positional OUT is hidden: the help names only -o/--output.
+    let h = run(["convert", "--help"]).stdout;
+    assert!(h.contains("-o, --output <OUT>"), "{h}");
+    assert!(!h.contains("[OUT]"), "{h}");
+}
+
+#[test]
+fn synth_help_lists_the_kinds_with_descriptions() {
+    let h = run(["synth", "--help"]);
+    assert_eq!(h.code, 0);
+    for (kind, words) in [
+        ("random", "Seeded random"),
+        ("sphere", "radius 0.5"),
+        ("two-spheres", "flipped Z"),
+        ("torus", "Z axis"),
+        ("highlight", "view-dependent highlight"),
+    ] {
+        let line = h
+            .stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("- {kind}:")))
+            .unwrap_or_else(|| panic!("{kind} missing from synth --help:\n{}", h.stdout));
+        assert!(line.contains(words), "{line}");
+    }
+    let short = run(["synth", "-h"]).stdout;
+    assert!(
+        short.contains("[possible values: random, sphere, two-spheres, torus, highlight]"),
+        "{short}"
+    );
+    let r = run(["synth", "cube", "-o", "c.gltf"]);
+    assert_one_line_failure(&r, 2, "'cube'");
+}
+
+#[test]
+fn negative_numbers_are_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = fixture_str("valid/random-small.gltf");
+    let render = |extra: &[&str], name: &str| {
+        let out = text(&dir.path().join(name));
+        let mut a: Vec<String> = [
+            "render", &small, "-o", &out, "--width", "4", "--height", "4",
+        ]
+        .map(String::from)
+        .to_vec();
+        a.extend(["--backend", "cpu"].map(String::from));
+        a.extend(extra.iter().map(|s| s.to_string()));
+        run(&a)
+    };
+    // The issue's example, then every signed option at once, `--opt -x` and `--opt=-x`.
+    let r = render(&["--elev", "-10", "--unclamped"], "a.png");
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let r = render(
+        &[
+            "--elev",
+            "-10.5",
+            "--azim",
+            "-45",
+            "--lookat",
+            "-0.1,0,-0.2",
+            "--exposure",
+            "-1",
+            "--unclamped",
+        ],
+        "b.png",
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let r = render(
+        &["--azim=-90", "--exposure=-0.5", "--elev", "-1e1"],
+        "c.png",
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    // Negative values that are out of range get our message, not "unexpected argument".
+    for (flag, value) in [
+        ("--dist", "-1"),
+        ("--gamma", "-2.2"),
+        ("--fov", "-30"),
+        ("--color-temperature", "-6500"),
+        ("--background", "-0.5,0,0"),
+    ] {
+        let r = render(&[flag, value], "bad.png");
+        assert_one_line_failure(&r, 2, flag);
+        assert!(!r.stderr.contains("unexpected argument"), "{}", r.stderr);
+    }
+    // A flag after a numeric option is still a flag, not its value.
+    let r = render(&["--elev", "--unclamped"], "d.png");
+    assert_one_line_failure(&r, 2, "--elev");
+}
+
+#[test]
+fn top_level_help_states_the_exit_codes() {
+    for flag in ["--help", "-h"] {
+        let h = run([flag]);
+        assert_eq!(h.code, 0);
+        for needle in [
+            "Exit codes:",
+            "0    success",
+            "1    validation errors found",
+            "2    could not run",
+            "130  interrupted by Ctrl-C",
+        ] {
+            assert!(
+                h.stdout.contains(needle),
+                "{flag}: {needle:?} in {}",
+                h.stdout
+            );
+        }
+    }
+}
+
+/// The arrays of an .npz, read with zip + npyz directly (not through the writer's crate).
+fn npz_arrays(path: &Path) -> Vec<(String, Vec<u64>, Vec<f32>)> {
+    let file = std::fs::File::open(path).unwrap();
+    let mut zip = zip::ZipArchive::new(file).unwrap();
+    (0..zip.len())
+        .map(|i| {
+            let entry = zip.by_index(i).unwrap();
+            let name = entry.name().strip_suffix(".npy").unwrap().to_string();
+            let npy = npyz::NpyFile::new(entry).unwrap();
+            assert_eq!(npy.dtype().descr(), "'<f4'", "{name}");
+            let shape = npy.shape().to_vec();
+            (name, shape, npy.into_vec::<f32>().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn query_writes_named_columns_and_an_npz_of_named_arrays() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name);
+    let f = fixture_str("valid/two-spheres.gltf");
+    write_csv3(&d("p.csv"), &POINTS);
+    write_csv3(&d("d.csv"), &DIRS);
+    for ext in ["csv", "json", "npz", "npy"] {
+        let r = run([
+            "query",
+            &f,
+            "--points",
+            &text(&d("p.csv")),
+            "--dirs",
+            &text(&d("d.csv")),
+            "-o",
+            &text(&d(&format!("q.{ext}"))),
+            "--backend",
+            "cpu",
+        ]);
+        assert_eq!(r.code, 0, "{ext}: {}", r.stderr);
+    }
+    // CSV: a header naming every column.
+    let csv = std::fs::read_to_string(d("q.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<f32>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), POINTS.len());
+    let inspect = json(&run(["inspect", "--json", &f]));
+    let spatial = inspect["nodes"][0]["spatial_mlp"]["sizes"]
+        .as_array()
+        .unwrap()
+        .last()
+        .unwrap()
+        .as_u64()
+        .unwrap() as usize;
+    let vdep = inspect["nodes"][0]["vdep_mlp"]["sizes"]
+        .as_array()
+        .unwrap()
+        .last()
+        .unwrap()
+        .as_u64()
+        .unwrap() as usize;
+    let feats = spatial - 4;
+    let mut want: Vec<String> = ["x", "y", "z", "dx", "dy", "dz"].map(String::from).to_vec();
+    want.extend((0..spatial).map(|i| format!("s{i}")));
+    want.extend(["sigma", "diffuse_r", "diffuse_g", "diffuse_b"].map(String::from));
+    want.extend((0..feats).map(|i| format!("f{i}")));
+    want.extend((0..vdep).map(|i| format!("v{i}")));
+    want.extend(["color_r", "color_g", "color_b"].map(String::from));
+    assert_eq!(header, want);
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+
+    // NPZ: one named array per group; the values are the CSV's.
+    let arrays = npz_arrays(&d("q.npz"));
+    let n = POINTS.len() as u64;
+    let shapes: Vec<(&str, Vec<u64>)> = arrays
+        .iter()
+        .map(|(name, shape, _)| (name.as_str(), shape.clone()))
+        .collect();
+    assert_eq!(
+        shapes,
+        vec![
+            ("point", vec![n, 3]),
+            ("dir", vec![n, 3]),
+            ("spatial", vec![n, spatial as u64]),
+            ("sigma", vec![n]),
+            ("diffuse", vec![n, 3]),
+            ("features", vec![n, feats as u64]),
+            ("vdep", vec![n, vdep as u64]),
+            ("color", vec![n, 3]),
+        ]
+    );
+    let firsts = ["x", "dx", "s0", "sigma", "diffuse_r", "f0", "v0", "color_r"];
+    for ((name, shape, data), first) in arrays.iter().zip(firsts) {
+        let k = shape.get(1).copied().unwrap_or(1) as usize;
+        for (i, row) in rows.iter().enumerate() {
+            let c = col(first);
+            assert_eq!(&data[i * k..(i + 1) * k], &row[c..c + k], "{name} row {i}");
+        }
+    }
+    // The points are the input's, the directions normalized.
+    assert_eq!(&arrays[0].2[5..9], &[-0.125, 0.3, -0.6, 0.2]);
+    assert_eq!(&arrays[1].2[3..6], &[0.0, -0.6, 0.8]);
+
+    // JSON: named fields, sigma a number.
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(d("q.json")).unwrap()).unwrap();
+    let first = v[0].as_object().unwrap();
+    assert_eq!(
+        first.keys().map(String::as_str).collect::<Vec<_>>(),
+        ["point", "dir", "spatial", "sigma", "diffuse", "features", "vdep", "color"]
+    );
+    assert_eq!(
+        first["sigma"].as_f64().unwrap() as f32,
+        rows[0][col("sigma")]
+    );
+
+    // NPY: (N, C), the CSV's columns in order.
+    let npy = npyz::NpyFile::new(std::fs::File::open(d("q.npy")).unwrap()).unwrap();
+    assert_eq!(npy.shape(), &[n, header.len() as u64]);
+    let flat: Vec<f32> = npy.into_vec().unwrap();
+    assert_eq!(flat, rows.concat());
+
+    // The help documents every layout.
+    let h = run(["query", "--help"]).stdout;
+    for needle in [
+        ".npz",
+        "np.load",
+        "sigma (N,)",
+        ".npy",
+        "header row",
+        "-o, --output",
+    ] {
+        assert!(h.contains(needle), "{needle:?} in {h}");
+    }
+    python_reads_the_npz(&d("q.npz"), &arrays);
+}
+
+/// With a python3 that has numpy (not required: skipped loudly without), `np.load` gives a
+/// dict with the same names and shapes.
+fn python_reads_the_npz(path: &Path, arrays: &[(String, Vec<u64>, Vec<f32>)]) {
+    let python = std::env::var("NERF_ASSET_PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = "import sys, numpy as np\n\
+        z = np.load(sys.argv[1])\n\
+        d = dict(z)\n\
+        print(';'.join(f'{k}:{v.dtype}:{\",\".join(map(str, v.shape))}' for k, v in d.items()))\n\
+        print(repr(float(d['sigma'][1])))\n";
+    let out = Command::new(&python)
+        .args(["-c", script])
+        .arg(path)
+        .output();
+    match out {
+        Ok(o) if o.status.success() => {
+            let text = String::from_utf8_lossy(&o.stdout);
+            let mut lines = text.lines();
+            let want: Vec<String> = arrays
+                .iter()
+                .map(|(name, shape, _)| {
+                    let dims: Vec<String> = shape.iter().map(u64::to_string).collect();
+                    format!("{name}:float32:{}", dims.join(","))
+                })
+                .collect();
+            assert_eq!(lines.next().unwrap(), want.join(";"));
+            let sigma: f64 = lines.next().unwrap().parse().unwrap();
+            assert_eq!(sigma as f32, arrays[3].2[1]);
+        }
+        _ => eprintln!("SKIPPED the numpy check of query's .npz: {python} with numpy not found (set NERF_ASSET_PYTHON)"),
+    }
 }

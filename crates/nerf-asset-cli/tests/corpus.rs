@@ -96,13 +96,8 @@ fn jobs_for(entry: usize, file: &Path, out_dir: &Path) -> Vec<Job> {
                    extra: &[&str]| {
         let mut args = vec![command.to_string(), f.clone()];
         if let Some(o) = &output {
-            let flag = if command == "query" { "--out" } else { "-o" };
-            if command == "convert" {
-                args.push(o.display().to_string());
-            } else {
-                args.push(flag.to_string());
-                args.push(o.display().to_string());
-            }
+            args.push("-o".to_string());
+            args.push(o.display().to_string());
         }
         args.extend(extra.iter().map(|s| s.to_string()));
         if let Some(b) = backend {
@@ -140,8 +135,8 @@ fn jobs_for(entry: usize, file: &Path, out_dir: &Path) -> Vec<Job> {
             Some(out("bake", Some(b), "gltf")),
             &["--density-shape", "4", "--distance-shape", "4"],
         );
-        add("calibrate", Some(b), None, &["--samples", "64"]);
-        add("check-density", Some(b), None, &["--samples", "64"]);
+        add("calibrate", Some(b), None, &["--sampled-nodes", "64"]);
+        add("check-density", Some(b), None, &["--nodes-per-class", "64"]);
         add(
             "reconstruct",
             Some(b),

@@ -18,7 +18,7 @@ pub struct Args {
     /// The .gltf or .glb file to read.
     pub input: PathBuf,
     /// The .gltf or .glb file to write.
-    #[arg(short, long)]
+    #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
     /// Density grid shape: N (a cube) or NX,NY,NZ (default: the asset's).
     #[arg(long, value_parser = parse_shape)]

@@ -26,8 +26,10 @@ use crate::progress::{self, duration};
 pub struct Args {
     /// The .gltf or .glb file.
     pub file: PathBuf,
-    /// Points per stage call (the density probe uses the nearest cube, k^3).
-    #[arg(long, default_value_t = 1 << 16)]
+    // Hidden alias: the old spelling --samples, which means other things in other commands.
+    /// Points per stage call, uniform in the asset's box (the density probe uses the nearest
+    /// cube, k^3).
+    #[arg(long = "points", alias = "samples", value_name = "N", default_value_t = 1 << 16)]
     pub samples: usize,
     /// Render width.
     #[arg(long, default_value_t = 800)]
@@ -104,10 +106,10 @@ struct RenderSetup {
 
 fn check_args(args: &Args) -> Result<()> {
     if args.samples == 0 {
-        bail!("--samples: must be at least 1");
+        bail!("--points: must be at least 1");
     }
     if args.samples > 1 << 26 {
-        bail!("--samples: {} is more than 2^26", args.samples);
+        bail!("--points: {} is more than 2^26", args.samples);
     }
     if args.reps == 0 || args.reps > 1000 {
         bail!("--reps: {} must be in 1..=1000", args.reps);

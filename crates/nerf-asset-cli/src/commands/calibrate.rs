@@ -21,11 +21,23 @@ pub struct Args {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
-    /// Write the winning conventions to this JSON file.
-    #[arg(long, value_name = "C.json")]
+    // Hidden alias: the old spelling --write-conventions.
+    /// Write the winning conventions to this JSON file (for --conventions).
+    #[arg(
+        short = 'o',
+        long = "output",
+        alias = "write-conventions",
+        value_name = "C.json"
+    )]
     pub write_conventions: Option<PathBuf>,
-    /// Sampled nodes, both classes together.
-    #[arg(long, default_value_t = CalibrateOptions::default().samples)]
+    // Hidden alias: the old spelling --samples, which means other things in other commands.
+    /// Density-grid nodes sampled, both classes together (half q > 0, half q = 0).
+    #[arg(
+        long = "sampled-nodes",
+        alias = "samples",
+        value_name = "N",
+        default_value_t = CalibrateOptions::default().samples
+    )]
     pub samples: usize,
     /// Seed of the node sample.
     #[arg(long, default_value_t = CalibrateOptions::default().seed)]
@@ -35,7 +47,7 @@ pub struct Args {
     pub node: Option<usize>,
     #[command(flatten)]
     pub compute: ComputeArgs,
-    /// Overwrite the conventions file if it exists.
+    /// Overwrite the conventions file (-o) if it exists.
     #[arg(long)]
     pub force: bool,
 }
@@ -43,7 +55,7 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<Status> {
     let start = Instant::now();
     if args.samples < 2 {
-        anyhow::bail!("--samples: must be at least 2");
+        anyhow::bail!("--sampled-nodes: must be at least 2");
     }
     if let Some(c) = &args.write_conventions {
         output::check_writable(c, &[&args.file], args.force)?;

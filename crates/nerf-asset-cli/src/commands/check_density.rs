@@ -14,8 +14,14 @@ use crate::exit::Status;
 pub struct Args {
     /// The .gltf or .glb file.
     pub file: PathBuf,
-    /// Sampled nodes per class (q > 0 and q = 0).
-    #[arg(long, default_value_t = CheckOptions::default().samples)]
+    // Hidden alias: the old spelling --samples, which means other things in other commands.
+    /// Density-grid nodes sampled per class (as many with q > 0 as with q = 0).
+    #[arg(
+        long = "nodes-per-class",
+        alias = "samples",
+        value_name = "N",
+        default_value_t = CheckOptions::default().samples
+    )]
     pub samples: usize,
     /// Seed of the node sample.
     #[arg(long, default_value_t = CheckOptions::default().seed)]
@@ -32,7 +38,7 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<Status> {
     if args.samples == 0 {
-        anyhow::bail!("--samples: must be at least 1");
+        anyhow::bail!("--nodes-per-class: must be at least 1");
     }
     let conventions = args.compute.conventions()?;
     let document = common::load_document(&args.file)?;

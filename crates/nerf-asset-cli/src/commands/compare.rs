@@ -1,6 +1,6 @@
 //! `nerf-asset compare`: every stage of every asset on two backends (hash indices, encoding,
 //! spatial and vdep MLPs, occupancy, density nodes, baked density grid, rendered pixels)
-//! against the SEMANTICS.md section 14 tolerances; a table (or JSON) on stdout, with `--out`
+//! against the SEMANTICS.md section 14 tolerances; a table (or JSON) on stdout, with `-o DIR`
 //! also `report.json` and per-fixture actual/expected/difference PNGs. Exit 1 on any failure.
 //! `cargo xtask compare` runs this over `fixtures/valid`.
 
@@ -19,8 +19,9 @@ pub struct Args {
     /// Asset files, or folders whose .gltf/.glb files are all compared.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
+    // Hidden alias: the old spelling --out.
     /// Folder for report.json and the heatmap PNGs (created; files in it are replaced).
-    #[arg(long, value_name = "DIR")]
+    #[arg(short = 'o', long = "output", alias = "out", value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// The reference backend.
     #[arg(long, value_enum, default_value_t = BackendChoice::Cpu)]

@@ -1,9 +1,9 @@
-//! `nerf-asset convert`: .gltf <-> .glb by OUT's extension, re-encoded by the strict writer.
+//! `nerf-asset convert IN -o OUT`: .gltf <-> .glb by OUT's extension, re-encoded by the strict writer.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 
 use super::common;
 use crate::exit::Status;
@@ -15,25 +15,44 @@ pub struct Args {
     /// The .gltf or .glb file to read.
     pub input: PathBuf,
     /// The file to write: .gltf or .glb.
-    pub output: PathBuf,
+    #[arg(
+        short,
+        long,
+        value_name = "OUT",
+        required_unless_present = "output_positional",
+        conflicts_with = "output_positional"
+    )]
+    pub output: Option<PathBuf>,
+    /// The old spelling `convert IN OUT`, kept so scripts still work (hidden).
+    #[arg(value_name = "OUT", hide = true)]
+    pub output_positional: Option<PathBuf>,
     /// Overwrite OUT if it exists (never IN).
     #[arg(long)]
     pub force: bool,
 }
 
+impl Args {
+    /// `-o OUT`, or the positional OUT of the old spelling.
+    fn output(&self) -> Result<&Path> {
+        self.output
+            .as_deref()
+            .or(self.output_positional.as_deref())
+            .context("-o/--output: the file to write is required")
+    }
+}
+
 pub fn run(args: &Args) -> Result<Status> {
     let start = Instant::now();
-    output::require_gltf(&args.output)?;
-    let ext = output::extension(&args.output)?;
-    output::check_writable(&args.output, &[&args.input], args.force)?;
+    let out = args.output()?;
+    output::require_gltf(out)?;
+    let ext = output::extension(out)?;
+    output::check_writable(out, &[&args.input], args.force)?;
     let document = common::load_document(&args.input)?;
-    output::atomically(&args.output, |tmp| Ok(document.write_path(tmp)?))?;
-    let size = std::fs::metadata(&args.output)
-        .map(|m| m.len())
-        .unwrap_or(0);
+    output::atomically(out, |tmp| Ok(document.write_path(tmp)?))?;
+    let size = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
     println!(
         "wrote {} ({ext}, {}, {} node{}) in {}",
-        args.output.display(),
+        out.display(),
         bytes(size),
         document.nodes.len(),
         if document.nodes.len() == 1 { "" } else { "s" },

@@ -16,7 +16,7 @@ pub struct Args {
     /// The .gltf or .glb file.
     pub file: PathBuf,
     /// Output: .obj, .ply (the mesh alone) or .glb/.gltf (the asset with the mesh as a primitive on its node).
-    #[arg(short, long)]
+    #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
     /// Up axis of .obj/.ply output: z (the asset frame, default) or y.
     #[arg(long, value_parser = ["z", "y"])]

@@ -20,13 +20,23 @@ use clap::{Parser, Subcommand};
 
 use crate::exit::Status;
 
+/// The top-level help's closing paragraph (`-h` and `--help`).
+pub const EXIT_CODES: &str = "\
+Exit codes:
+  0    success
+  1    validation errors found (validate, check-density, compare)
+  2    could not run (bad arguments, unreadable input, missing adapter, ...)
+  130  interrupted by Ctrl-C (nothing written, temporary files removed)
+
+Every command that writes a file names it with -o/--output (compare: a report folder); an
+existing file is replaced only with --force.";
+
 #[derive(Parser, Debug)]
 #[command(
     name = "nerf-asset",
     version,
     about = "Inspect, validate, convert and render glTF neural assets (ADOBE_nerf_asset)",
-    long_about = "Inspect, validate, convert and render glTF neural assets (ADOBE_nerf_asset).\n\n\
-        Exit codes: 0 success, 1 validation errors found, 2 could not run."
+    after_help = EXIT_CODES
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -39,13 +49,13 @@ enum Command {
     Inspect(inspect::Args),
     /// Every problem in a file, grouped by severity (exit 1 when there are errors).
     Validate(validate::Args),
-    /// Re-encode .gltf <-> .glb (by OUT's extension).
+    /// Re-encode .gltf <-> .glb (by the output's extension).
     Convert(convert::Args),
     /// Render a frame to PNG, or a turntable to GIF / MP4 / numbered PNGs.
     Render(Box<render::Args>),
-    /// Evaluate the network at points (and directions) to .csv/.json/.npy.
+    /// Evaluate the network at points (and directions) to .csv/.json/.npz/.npy.
     Query(query::Args),
-    /// Write a synthetic asset: random, sphere, two-spheres, torus or highlight.
+    /// Write a synthetic asset: random, sphere, two-spheres, torus or highlight (see synth --help).
     Synth(synth::Args),
     /// Recompute the density and distance grids from the network.
     Bake(bake::Args),

@@ -18,7 +18,7 @@ pub struct Args {
     /// The .gltf or .glb file.
     pub file: PathBuf,
     /// Output: .gltf/.glb (the asset with the mesh stored in mesh_verts/mesh_faces) or .obj/.ply (the mesh alone).
-    #[arg(short, long)]
+    #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
     /// Grid nodes per axis over the bbox.
     #[arg(long, default_value_t = 256)]

@@ -21,7 +21,7 @@ pub struct Args {
     /// The .gltf or .glb file.
     pub file: PathBuf,
     /// Output: .png for one frame; with --turntable, .gif, .mp4 or a pattern like frames_%04d.png.
-    #[arg(short, long)]
+    #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
     #[arg(long, default_value_t = 800)]
     pub width: u32,
@@ -30,32 +30,36 @@ pub struct Args {
     /// Samples per pixel: a perfect square (1, 4, 9, ...), stratified.
     #[arg(long, default_value_t = 1)]
     pub spp: u32,
+    // Every number takes a leading minus (`--elev -10`): clap would otherwise read it as a
+    // flag. Values that must be positive then get our own range message, not clap's.
     /// Camera distance (default: the asset's camera_dist).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub dist: Option<f32>,
-    /// Camera elevation in degrees (default: the asset's camera_elev).
-    #[arg(long)]
+    /// Camera elevation in degrees, negative below the horizon (default: the asset's
+    /// camera_elev).
+    #[arg(long, allow_negative_numbers = true)]
     pub elev: Option<f32>,
-    /// Camera azimuth in degrees (default: the asset's camera_azim).
-    #[arg(long)]
+    /// Camera azimuth in degrees, either sense (default: the asset's camera_azim).
+    #[arg(long, allow_negative_numbers = true)]
     pub azim: Option<f32>,
-    /// Look-at point X,Y,Z in the asset frame (default: the asset's camera_lookat_xyz).
+    /// Look-at point X,Y,Z in the asset frame, e.g. -0.1,0,0.2 (default: the asset's
+    /// camera_lookat_xyz).
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub lookat: Option<[f32; 3]>,
     /// Vertical field of view in degrees.
-    #[arg(long, default_value_t = nerf_asset_core::camera::DEFAULT_FOV_DEG)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = nerf_asset_core::camera::DEFAULT_FOV_DEG)]
     pub fov: f32,
     /// Background R,G,B in [0, 1] (default: the asset's background_color).
-    #[arg(long, value_parser = parse_vec3)]
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub background: Option<[f32; 3]>,
-    /// Exposure in stops (default: the asset's exposure).
-    #[arg(long, allow_hyphen_values = true)]
+    /// Exposure in stops, negative to darken (default: the asset's exposure).
+    #[arg(long, allow_negative_numbers = true)]
     pub exposure: Option<f32>,
     /// Gamma (default: the asset's gamma).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub gamma: Option<f32>,
     /// Colour temperature in kelvin (default: the asset's color_temperature).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub color_temperature: Option<f32>,
     /// glTF node index of the extension node to render (default: the first).
     #[arg(long)]
@@ -172,6 +176,11 @@ fn check_args(args: &Args) -> Result<()> {
     }
     if args.dist.is_some_and(|d| d <= 0.0) {
         bail!("--dist: must be > 0");
+    }
+    if let Some(b) = args.background {
+        if b.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            bail!("--background: {},{},{} is outside [0, 1]", b[0], b[1], b[2]);
+        }
     }
     Ok(())
 }

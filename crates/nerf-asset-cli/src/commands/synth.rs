@@ -4,22 +4,51 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use nerf_asset_format::Document;
-use nerf_asset_tools::synth::{self, SynthKind, SynthSpec};
+use nerf_asset_tools::synth::{self, AnalyticKind, SynthKind, SynthSpec};
 
 use crate::engine::{with_backend, ComputeArgs};
 use crate::exit::Status;
 use crate::output;
 use crate::progress::{self, bytes, duration};
 
+/// What `synth` builds (the names are [`SynthKind::name`]).
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// Seeded random hash grid and MLP weights: any shapes, no closed form (fuzzing, benchmarks).
+    Random,
+    /// A ball of radius 0.5 at the origin, one diffuse colour, no view-dependent term.
+    Sphere,
+    /// A red ball on +X and a blue one raised on -X/+Y: swapped axes or a flipped Z show.
+    TwoSpheres,
+    /// A torus around the Z axis (radii 0.45 and 0.18), one diffuse colour.
+    Torus,
+    /// The sphere with a view-dependent highlight, seen from +X only.
+    Highlight,
+}
+
+impl From<Kind> for SynthKind {
+    fn from(k: Kind) -> SynthKind {
+        match k {
+            Kind::Random => SynthKind::Random,
+            Kind::Sphere => SynthKind::Analytic(AnalyticKind::Sphere),
+            Kind::TwoSpheres => SynthKind::Analytic(AnalyticKind::TwoSpheres),
+            Kind::Torus => SynthKind::Analytic(AnalyticKind::Torus),
+            Kind::Highlight => SynthKind::Analytic(AnalyticKind::Highlight),
+        }
+    }
+}
+
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// random, sphere, two-spheres, torus or highlight.
-    pub kind: String,
+    /// What to build (the analytic kinds are known in closed form; see the list below).
+    #[arg(value_enum)]
+    pub kind: Kind,
     /// The .gltf or .glb file to write.
-    #[arg(short, long)]
+    #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
+    /// Seed of the random weights (random) or of the unused levels' noise (--full).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// The reference exporter's full shapes (8 x 524288 x 4 table, 512^3 density) instead of small ones.
@@ -34,10 +63,7 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<Status> {
     let start = Instant::now();
-    let kind: SynthKind = match args.kind.parse() {
-        Ok(k) => k,
-        Err(e) => bail!("KIND: {e}"),
-    };
+    let kind = SynthKind::from(args.kind);
     output::require_gltf(&args.output)?;
     output::check_writable(&args.output, &[], args.force)?;
     let spec = SynthSpec::new(kind, args.full)
@@ -66,4 +92,25 @@ pub fn run(args: &Args) -> Result<Status> {
         backend.name()
     );
     Ok(Status::Success)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::ValueEnum;
+
+    #[test]
+    fn every_kind_has_the_library_name() {
+        let names: Vec<&str> = Kind::value_variants()
+            .iter()
+            .map(|k| {
+                let v = k.to_possible_value().unwrap();
+                assert_eq!(v.get_name(), SynthKind::from(*k).name());
+                assert!(v.get_help().is_some(), "{k:?} has no description");
+                SynthKind::from(*k).name()
+            })
+            .collect();
+        let all: Vec<&str> = SynthKind::ALL.iter().map(|k| k.name()).collect();
+        assert_eq!(names, all);
+    }
 }
