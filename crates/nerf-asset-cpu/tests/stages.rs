@@ -412,7 +412,7 @@ fn query_reports_every_stage_consistently() {
         let m = prepare(&asset, &c);
         let pts = points(70, 42, 1.0);
         let dirs = points(70, 43, 1.0);
-        let q = cpu.query(&m, &pts, Some(&dirs)).unwrap();
+        let q = cpu.query(&m, m.core(), &pts, Some(&dirs)).unwrap();
         let s = cpu.spatial(&m, &pts).unwrap();
         assert_eq!(q.spatial, s);
         let (so, nf, vo) = (q.spatial_stride, q.feature_stride, q.vdep_stride);
@@ -433,9 +433,9 @@ fn query_reports_every_stage_consistently() {
                 assert_eq!(q.features[i * nf + f], sigmoid(raw[i * nf + f]));
             }
         }
-        let none = cpu.query(&m, &pts, None).unwrap();
+        let none = cpu.query(&m, m.core(), &pts, None).unwrap();
         assert!(none.vdep.is_empty() && none.color.is_empty());
-        assert!(cpu.query(&m, &pts, Some(&dirs[..3])).is_err());
+        assert!(cpu.query(&m, m.core(), &pts, Some(&dirs[..3])).is_err());
     }
 }
 

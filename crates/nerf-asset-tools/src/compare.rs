@@ -564,13 +564,14 @@ mod tests {
         fn prepare(&self, m: &Model) -> Result<CpuModel, BackendError> {
             self.0.prepare(m)
         }
-        fn render(
+        fn render_controlled(
             &self,
             m: &CpuModel,
             c: &Camera,
             o: &RenderOptions,
+            control: &nerf_asset_core::Control,
         ) -> Result<Image, BackendError> {
-            let mut i = self.0.render(m, c, o)?;
+            let mut i = self.0.render_controlled(m, c, o, control)?;
             i.rgba.iter_mut().for_each(|v| *v += self.1);
             Ok(i)
         }

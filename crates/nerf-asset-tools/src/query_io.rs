@@ -137,7 +137,7 @@ mod tests {
     use super::*;
     use crate::synth::{AnalyticKind, SynthKind, SynthSpec};
     use nerf_asset::cpu::Cpu;
-    use nerf_asset_core::{Conventions, Vec3};
+    use nerf_asset_core::{ColorMode, Conventions, Vec3};
 
     fn pts() -> Vec<Vec3> {
         vec![

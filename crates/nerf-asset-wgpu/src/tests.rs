@@ -270,3 +270,29 @@ fn wave_costs_bound_every_round_under_the_llvmpipe_limit() {
     assert_eq!(c.max_iters, 2016);
     assert!(c.max_rounds(slots) as u64 * slots as u64 >= c.max_iters as u64);
 }
+
+#[test]
+fn a_cancel_stops_the_wavefront_between_launches_and_progress_counts_pixels() {
+    let Some(gpu) = backend() else { return };
+    let cam = nerf_asset_core::Camera::look_at(Vec3::new(2.0, -2.0, 1.5), Vec3::ZERO, 50.0, 9, 6);
+    let model = Model::new(&tiny(64), &Conventions::default()).unwrap();
+    let gm = gpu.prepare(&model).unwrap();
+    let o = nerf_asset_core::RenderOptions::from_asset(&tiny(64));
+    // 20 rays per tile: 20 pixels per launch, 3 launches for 54 pixels.
+    let seen = std::sync::Mutex::new(Vec::new());
+    let record = |done: usize, total: usize| seen.lock().unwrap().push((done, total));
+    let control = Control::new().progress(&record);
+    crate::render::render_with(&gm, &cam, &o, &control, 0, 20).unwrap();
+    assert_eq!(*seen.lock().unwrap(), [(20, 54), (40, 54), (54, 54)]);
+    // Cancelled by the first launch's report: the next launch is never dispatched.
+    let token = nerf_asset_core::CancelToken::new();
+    let launches = std::sync::atomic::AtomicUsize::new(0);
+    let stop = |_: usize, _: usize| {
+        launches.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        token.cancel();
+    };
+    let control = Control::new().cancel(&token).progress(&stop);
+    let e = crate::render::render_with(&gm, &cam, &o, &control, 0, 20).unwrap_err();
+    assert!(matches!(e, nerf_asset_core::BackendError::Cancelled), "{e}");
+    assert_eq!(launches.load(std::sync::atomic::Ordering::Relaxed), 1);
+}
