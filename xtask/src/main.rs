@@ -5,6 +5,7 @@
 //!   backend comparison, run through the CLI's `compare` command;
 //! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
 //! - `fuzz --seconds N [--target T]`: each cargo-fuzz target for N seconds, seeded from fixtures/;
+//! - `tidy`: the crate layering of ARCHITECTURE.md, read from every Cargo.toml (also a test);
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
 //! drives them.
@@ -13,6 +14,7 @@ mod compare;
 mod fuzz;
 mod gen_fixtures;
 mod test;
+mod tidy;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -36,6 +38,8 @@ enum Task {
     Test(test::Args),
     /// Each cargo-fuzz target for N seconds (nightly), corpus seeded from fixtures/.
     Fuzz(fuzz::Args),
+    /// The crate layering of ARCHITECTURE.md, checked on every workspace Cargo.toml.
+    Tidy(tidy::Args),
 }
 
 /// The workspace root (the xtask lives one level below it).
@@ -53,6 +57,7 @@ fn main() -> ExitCode {
         Task::Compare(a) => compare::run(&a),
         Task::Test(a) => test::run(&a),
         Task::Fuzz(a) => fuzz::run(&a),
+        Task::Tidy(a) => tidy::run(&a),
     };
     match result {
         Ok(code) => code,
