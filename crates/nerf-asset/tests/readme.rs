@@ -2,8 +2,13 @@
 
 use std::path::Path;
 
-#[path = "../examples/readme.rs"]
-mod readme;
+mod readme {
+    include!("../examples/readme.rs");
+
+    pub fn run() -> Result<(), nerf_asset::Error> {
+        main()
+    }
+}
 
 fn workspace_root() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
@@ -37,7 +42,7 @@ fn readme_library_section_is_the_example_and_runs() {
     )
     .unwrap();
     std::env::set_current_dir(dir.path()).unwrap();
-    readme::main().unwrap();
+    readme::run().unwrap();
     let png = std::fs::read(dir.path().join("two-spheres-256.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
 }
