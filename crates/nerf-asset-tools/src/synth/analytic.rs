@@ -223,11 +223,12 @@ impl AnalyticKind {
     }
 }
 
-/// Where the coarse level's vertices sit under the conventions in force.
+/// Where one level's vertices sit under the conventions in force (the coarse level here; every
+/// level of [`super::demo`]).
 #[derive(Debug, Clone, Copy)]
-struct CoarseGeometry {
-    mode: GridMode,
-    res: u32,
+pub(super) struct CoarseGeometry {
+    pub(super) mode: GridMode,
+    pub(super) res: u32,
     table_size: u32,
     warp: Warp,
     warp_bound: f32,
@@ -246,7 +247,7 @@ impl CoarseGeometry {
     }
 
     /// Asset-frame position of vertex `v` (the inverse warp; may lie outside the box).
-    fn position(&self, v: UVec3) -> Vec3 {
+    pub(super) fn position(&self, v: UVec3) -> Vec3 {
         let u = Vec3::new(
             self.unit(v.x as f32),
             self.unit(v.y as f32),
@@ -258,7 +259,7 @@ impl CoarseGeometry {
         }
     }
 
-    fn warp(&self, p: Vec3) -> Vec3 {
+    pub(super) fn warp(&self, p: Vec3) -> Vec3 {
         let u = match self.warp {
             Warp::Bound => (p / self.warp_bound + Vec3::ONE) / 2.0,
             Warp::Bbox => (p - self.bbox_min) / (self.bbox_max - self.bbox_min),
@@ -267,7 +268,7 @@ impl CoarseGeometry {
     }
 
     /// Largest vertex spacing in asset units.
-    fn spacing(&self) -> f32 {
+    pub(super) fn spacing(&self) -> f32 {
         let span = match self.warp {
             Warp::Bound => Vec3::splat(2.0 * self.warp_bound),
             Warp::Bbox => self.bbox_max - self.bbox_min,
@@ -279,8 +280,15 @@ impl CoarseGeometry {
         span.max_element() / cells
     }
 
-    fn index(&self, v: UVec3) -> usize {
+    pub(super) fn index(&self, v: UVec3) -> usize {
         vertex_index(self.mode, v, self.res, self.table_size) as usize
+    }
+
+    /// The table entries of the 8 corners around `p` and their trilinear weights, in corner
+    /// order (SEMANTICS.md section 4).
+    pub(super) fn corners(&self, p: Vec3) -> [(usize, f32); 8] {
+        let (c, w) = level_coords(self.mode, self.warp(p), self.res);
+        std::array::from_fn(|b| (self.index(corner_vertex(c, b)), corner_weight(w, b)))
     }
 
     /// Trilinear interpolant at `p` of a function given at vertex positions.
@@ -377,7 +385,7 @@ fn try_level(
     ))
 }
 
-fn geometry(
+pub(super) fn geometry(
     model_like: (&Conventions, f32, Vec3, Vec3),
     res: u32,
     table_size: usize,

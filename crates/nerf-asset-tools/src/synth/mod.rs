@@ -1,11 +1,13 @@
 //! Synthetic assets built in memory: `random` (any shapes) and the analytic scenes
-//! (`sphere`, `two-spheres`, `torus`, `highlight`) whose appearance is known in closed form.
+//! (`sphere`, `two-spheres`, `torus`, `highlight`) whose appearance is known in closed form,
+//! and [`demo`], the shaded, glossy torus README's first command renders.
 //!
 //! Every synthetic asset is self-consistent: [`synthesize`] builds the network and then bakes
 //! its density and distance grids with [`crate::bake`] under the same conventions.
 
 pub mod analytic;
 mod assemble;
+pub mod demo;
 pub mod eval;
 pub mod random;
 pub mod shape;
