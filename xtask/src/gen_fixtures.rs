@@ -2,7 +2,8 @@
 //! deterministically (same bytes on every run and machine).
 //!
 //! `fixtures/valid/`: small valid assets (made by `nerf_asset_tools::synth` and the format
-//! writer); `fixtures/invalid/`: one file per failure class. Each directory has a MANIFEST.json
+//! writer); `fixtures/invalid/`: one file per failure class; `fixtures/demo/`: the asset
+//! README's first command renders. Each directory has a MANIFEST.json
 //! saying how every file was made (and, for invalid files, the expected code and JSON path).
 //! `--check` regenerates in memory and lists what differs; `--full` also writes a full-size
 //! asset under `target/fixtures-full/` (never committed).
@@ -24,7 +25,7 @@ pub struct Args {
 }
 
 /// The directories this task owns completely (extra files in them are stale).
-const OWNED_DIRS: [&str; 2] = ["fixtures/valid", "fixtures/invalid"];
+const OWNED_DIRS: [&str; 3] = ["fixtures/valid", "fixtures/invalid", "fixtures/demo"];
 
 /// Every generated file: path relative to the workspace root -> bytes.
 pub type Files = BTreeMap<PathBuf, Vec<u8>>;
@@ -33,6 +34,7 @@ pub type Files = BTreeMap<PathBuf, Vec<u8>>;
 pub fn generate() -> Result<Files> {
     let mut files = Files::new();
     crate::gen_fixtures::valid::add(&mut files)?;
+    crate::gen_fixtures::valid::add_demo(&mut files)?;
     crate::gen_fixtures::invalid::add(&mut files)?;
     Ok(files)
 }
