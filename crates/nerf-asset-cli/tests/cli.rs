@@ -323,6 +323,113 @@ fn render_writes_png_and_depth() {
     assert_one_line_failure(&out, 2, "--turntable");
 }
 
+/// An 8-bit RGB PNG's pixels, row-major, in [0, 1].
+fn read_rgb8(path: &Path) -> Vec<[f32; 3]> {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(
+        (info.color_type, info.bit_depth),
+        (png::ColorType::Rgb, png::BitDepth::Eight)
+    );
+    buf[..info.buffer_size()]
+        .chunks(3)
+        .map(|c| [c[0], c[1], c[2]].map(|v| v as f32 / 255.0))
+        .collect()
+}
+
+/// README's first command (issue 11) renders the shipped demo asset, and the picture shows what
+/// a neural asset is: rendered small on the CPU from the asset's camera and from azimuth 250,
+/// the object covers a quarter of the frame or more, is shaded (a spread of brightness over
+/// it) and has a highlight (near-white pixels, which its orange diffuse colour cannot make)
+/// that moves with the camera. The torus is symmetric about Z, so its silhouette stays put
+/// while the highlight pixels change.
+#[test]
+fn readme_first_command_renders_the_demo_asset() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let first = readme
+        .lines()
+        .skip_while(|l| !l.starts_with("```"))
+        .nth(1)
+        .expect("README has a code block");
+    let words: Vec<&str> = first.split_whitespace().collect();
+    assert!(
+        words.len() == 8
+            && words[..5] == ["cargo", "run", "--release", "--", "render"]
+            && words[6] == "-o",
+        "README's first command is not `cargo run --release -- render ASSET -o OUT.png`: {first:?}"
+    );
+    let asset = root().join(words[5]);
+    assert!(asset.is_file(), "{} is missing", asset.display());
+    let dir = tempfile::tempdir().unwrap();
+    let render = |azim: Option<&str>| {
+        let png = dir
+            .path()
+            .join(format!("{}.png", azim.unwrap_or("default")));
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "render".into(),
+            asset.clone().into(),
+            "-o".into(),
+            png.clone().into(),
+        ];
+        for a in ["--width", "96", "--height", "96", "--backend", "cpu"] {
+            args.push(a.into());
+        }
+        if let Some(a) = azim {
+            args.extend(["--azim".into(), a.into()]);
+        }
+        let out = run(&args);
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        read_rgb8(&png)
+    };
+    let views = [render(None), render(Some("250"))];
+    let background = views[0][0];
+    let object = |px: &[[f32; 3]]| -> Vec<bool> {
+        px.iter()
+            .map(|p| (0..3).any(|c| (p[c] - background[c]).abs() > 0.05))
+            .collect()
+    };
+    let highlight =
+        |px: &[[f32; 3]]| -> Vec<bool> { px.iter().map(|p| p.iter().all(|&v| v > 0.6)).collect() };
+    let count = |m: &[bool]| m.iter().filter(|&&b| b).count();
+    let iou = |a: &[bool], b: &[bool]| {
+        let both = a.iter().zip(b).filter(|(x, y)| **x && **y).count();
+        let either = a.iter().zip(b).filter(|(x, y)| **x || **y).count();
+        both as f32 / either.max(1) as f32
+    };
+    let masks: Vec<Vec<bool>> = views.iter().map(|v| object(v)).collect();
+    let spots: Vec<Vec<bool>> = views.iter().map(|v| highlight(v)).collect();
+    for (v, (px, mask)) in views.iter().zip(&masks).enumerate() {
+        let covered = count(mask) as f32 / mask.len() as f32;
+        assert!(
+            covered > 0.25,
+            "view {v}: the object covers {covered} of the frame"
+        );
+        let mut luma: Vec<f32> = px
+            .iter()
+            .zip(mask)
+            .filter(|(_, &m)| m)
+            .map(|(p, _)| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2])
+            .collect();
+        luma.sort_by(f32::total_cmp);
+        let spread = luma[luma.len() * 9 / 10] - luma[luma.len() / 10];
+        assert!(
+            spread > 0.15,
+            "view {v}: flat colour (brightness spread {spread})"
+        );
+        assert!(
+            count(&spots[v]) >= 4,
+            "view {v}: no highlight ({} near-white pixels)",
+            count(&spots[v])
+        );
+    }
+    let silhouette = iou(&masks[0], &masks[1]);
+    assert!(silhouette > 0.95, "the silhouette moved: IoU {silhouette}");
+    let spot = iou(&spots[0], &spots[1]);
+    assert!(spot < 0.5, "the highlight did not move: IoU {spot}");
+}
+
 #[test]
 fn turntable_writes_every_frame() {
     let dir = tempfile::tempdir().unwrap();
