@@ -1,6 +1,7 @@
 //! Ctrl-C: the first SIGINT sets a flag that long work polls (per band of tiles in the CPU
 //! renderer, between frames and launches otherwise); the command then stops, its temporary
-//! files are removed as the errors unwind (see `output`), and `main` exits 130 with one line.
+//! files are removed as the errors unwind (see `output`; on the second SIGINT,
+//! `nerf_asset_format::publish::remove_pending`), and `main` exits 130 with one line.
 //! A second SIGINT exits at once.
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,7 +28,7 @@ pub fn install() {
     // Failing to install (another handler already set) only loses the clean exit.
     let _ = ctrlc::set_handler(|| {
         if CANCEL.swap(true, Ordering::SeqCst) {
-            crate::output::remove_live_temps();
+            nerf_asset_format::publish::remove_pending();
             std::process::exit(EXIT_INTERRUPTED as i32);
         }
     });

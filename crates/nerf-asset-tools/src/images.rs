@@ -3,11 +3,13 @@
 //! the `<case>-actual/expected/difference.png` triple written when an image comparison fails.
 //!
 //! Pixels come in as f32 in [0, 1] (values outside are clamped first), row-major from the top
-//! left, `channels` values per pixel. Files are written atomically (temporary file + rename) so
-//! an interrupted run never leaves a truncated image under the requested name.
+//! left, `channels` values per pixel. Files are written atomically (`nerf_asset_format::publish`:
+//! temporary file + rename) so an interrupted run never leaves a truncated image under the
+//! requested name.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
+
+use nerf_asset_format::publish;
 
 /// Errors from encoding or writing images.
 #[derive(Debug, thiserror::Error)]
@@ -165,33 +167,13 @@ pub fn encode_png_rgb8(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, I
     Ok(out)
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same directory, then rename.
+/// Writes `bytes` to `path` atomically, replacing what is there
+/// ([`nerf_asset_format::publish`]: a temporary file in the same directory, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
-    let io = |source| ImageError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".nerf-asset-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(io)?;
-    tmp.write_all(bytes).map_err(io)?;
-    tmp.as_file().sync_all().map_err(io)?;
-    // tempfile creates 0600 files; an output should get the usual permissions.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644))
-            .map_err(io)?;
-    }
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    publish::write(path, bytes, publish::Mode::Replace).map_err(|e| ImageError::Io {
+        path: e.path,
+        source: e.source,
+    })
 }
 
 /// Encodes and writes a PNG atomically.
