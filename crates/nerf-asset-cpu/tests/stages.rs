@@ -8,8 +8,10 @@ use nerf_asset_core::reference::{
     vertex_index, warp,
 };
 use nerf_asset_core::*;
-use nerf_asset_cpu::testing::{layer, random_asset, Shapes, SplitMix};
+use nerf_asset_cpu::testing::{layer, random_asset, Shapes};
 use nerf_asset_cpu::Cpu;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 fn prepare(asset: &Asset, c: &Conventions) -> nerf_asset_cpu::CpuModel {
     Cpu::new()
@@ -18,9 +20,15 @@ fn prepare(asset: &Asset, c: &Conventions) -> nerf_asset_cpu::CpuModel {
 }
 
 fn points(n: usize, seed: u64, r: f32) -> Vec<Vec3> {
-    let mut rng = SplitMix(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
-        .map(|_| Vec3::new(rng.uniform(-r, r), rng.uniform(-r, r), rng.uniform(-r, r)))
+        .map(|_| {
+            Vec3::new(
+                rng.gen_range(-r..r),
+                rng.gen_range(-r..r),
+                rng.gen_range(-r..r),
+            )
+        })
         .collect()
 }
 

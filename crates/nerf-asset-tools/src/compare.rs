@@ -15,6 +15,8 @@ use nerf_asset::Backend;
 use nerf_asset_core::{
     reference, resolve_orbit, Asset, Camera, CameraRequest, Conventions, Model, RenderOptions,
 };
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::bake::quantize_density;
@@ -175,19 +177,12 @@ fn float_row(fixture: &str, stage: &str, a: &[f32], b: &[f32], tol: Tolerance) -
     )
 }
 
-/// Deterministic points uniformly in the box `[lo, hi]` (SplitMix64, so no RNG crate and no
-/// state to share): the probe points of `compare` and of the CLI's `bench`.
+/// Deterministic points uniformly in the box `[lo, hi]` (ChaCha8 seeded with `seed`): the
+/// probe points of `compare` and of the CLI's `bench`.
 pub fn uniform_points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
-    let mut s = seed;
-    let mut next = move || {
-        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = s;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
-    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
-        .map(|_| lo + Vec3::new(next(), next(), next()) * (hi - lo))
+        .map(|_| lo + Vec3::from_array(rng.gen::<[f32; 3]>()) * (hi - lo))
         .collect()
 }
 
