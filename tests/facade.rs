@@ -7,8 +7,8 @@ use std::sync::{Arc, Mutex};
 
 use glam::Vec3;
 use nerf_asset::{
-    AnyBackend, Backend, BackendChoice, BackendError, BackendKind, CancelToken, Control,
-    Engine, Error,
+    AnyBackend, Backend, BackendChoice, BackendError, BackendKind, CancelToken, Control, Engine,
+    Error,
 };
 use nerf_asset_tests::assets;
 

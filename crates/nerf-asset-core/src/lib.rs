@@ -28,6 +28,6 @@ pub use error::{BackendError, CoreError};
 pub use glam::{UVec3, Vec3};
 pub use grid::{GridCell, GridGeometry};
 pub use model::{DenseLayer, Model};
-pub use query::QueryOutput;
 pub use nerf_asset_format::Asset;
+pub use query::QueryOutput;
 pub use render::{Frame, Image, RenderOptions, RenderStats};

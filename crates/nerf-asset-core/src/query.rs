@@ -51,7 +51,7 @@ impl QueryOutput {
             model.n_spatial_features,
             model.vdep_outputs(),
         );
-        let len = if so == 0 { 0 } else { spatial.len() / so };
+        let len = spatial.len().checked_div(so).unwrap_or(0);
         if len * so != spatial.len() || vdep.as_ref().is_some_and(|v| v.len() != len * vo) {
             return Err(BackendError::Other(format!(
                 "query: raw outputs of {} spatial and {:?} vdep values do not match strides {so} and {vo}",

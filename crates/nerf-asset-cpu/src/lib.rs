@@ -29,9 +29,9 @@ use std::sync::Arc;
 use glam::Vec3;
 use nerf_asset_core::{Backend, BackendError, Camera, Control, Image, Model, RenderOptions};
 
+pub use nerf_asset_core::QueryOutput;
 pub use prepared::CpuModel;
 pub use render::{tile_count, TILE};
-pub use nerf_asset_core::QueryOutput;
 
 /// The CPU backend. Cheap to clone; runs on rayon's global pool unless built with
 /// [`Cpu::with_threads`].

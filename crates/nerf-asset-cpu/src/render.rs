@@ -211,7 +211,6 @@ pub(crate) fn render(
     })
 }
 
-
 fn sum_stats(mut a: RenderStats, b: RenderStats) -> RenderStats {
     a.add(&b);
     a

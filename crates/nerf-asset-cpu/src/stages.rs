@@ -3,10 +3,10 @@
 
 use glam::Vec3;
 use nerf_asset_core::grid::occupied;
+use nerf_asset_core::query::check_query_lengths;
 use nerf_asset_core::reference::{
     activate_feature, density_from_raw, encode_direction, level_coords, sample_color, sigmoid, warp,
 };
-use nerf_asset_core::query::check_query_lengths;
 use nerf_asset_core::{BackendError, QueryOutput};
 use rayon::prelude::*;
 

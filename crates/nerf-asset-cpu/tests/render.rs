@@ -250,6 +250,9 @@ fn progress_reports_every_tile() {
         .unwrap();
     assert_eq!(img.rgba.len(), 40 * 20 * 4);
     // One report per tile of 16 x 16 pixels, counting pixels.
-    assert_eq!(calls.load(Ordering::Relaxed), nerf_asset_cpu::tile_count(40, 20));
+    assert_eq!(
+        calls.load(Ordering::Relaxed),
+        nerf_asset_cpu::tile_count(40, 20)
+    );
     assert_eq!(last.load(Ordering::Relaxed), 40 * 20);
 }

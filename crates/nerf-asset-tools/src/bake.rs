@@ -543,7 +543,9 @@ mod tests {
         };
         assert!(matches!(
             bake(&cpu, &asset, &spec.conventions, &stopped, &mut |_| {}),
-            Err(ToolsError::Backend(nerf_asset_core::BackendError::Cancelled))
+            Err(ToolsError::Backend(
+                nerf_asset_core::BackendError::Cancelled
+            ))
         ));
         assert!(bake(&cpu, &asset, &spec.conventions, &bad, &mut |_| {}).is_err());
     }

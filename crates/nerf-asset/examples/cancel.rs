@@ -8,7 +8,9 @@ use nerf_asset::{BackendChoice, CancelToken, Control, Engine};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
-    let path = args.next().ok_or("usage: cancel FILE.gltf [auto|cpu|wgpu]")?;
+    let path = args
+        .next()
+        .ok_or("usage: cancel FILE.gltf [auto|cpu|wgpu]")?;
     let choice: BackendChoice = args.next().as_deref().unwrap_or("auto").parse()?;
     let file = nerf_asset::open(&path)?;
     let mut scene = Engine::new(choice)?.prepare(file.asset(), &Default::default())?;

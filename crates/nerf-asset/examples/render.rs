@@ -12,6 +12,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut scene = Engine::cpu().prepare(file.asset(), &Default::default())?;
     let image = scene.render_default(512, 512)?;
     nerf_asset::save_png(&image, &out)?;
-    println!("wrote {out} ({} samples evaluated)", image.stats.samples_evaluated);
+    println!(
+        "wrote {out} ({} samples evaluated)",
+        image.stats.samples_evaluated
+    );
     Ok(())
 }

@@ -96,7 +96,7 @@ pub use engine::Engine;
 pub use fault::DeviceFault;
 pub use file::{open, AssetFile};
 pub use nerf_asset_core::{
-    resolve_orbit, Asset, Backend, BackendError, CancelToken, Camera, CameraRequest, Control,
+    resolve_orbit, Asset, Backend, BackendError, Camera, CameraRequest, CancelToken, Control,
     Conventions, CoreError, Image, Model, OrbitParams, ProgressFn, QueryOutput, RenderOptions,
     RenderStats,
 };

@@ -32,7 +32,10 @@ pub enum PngError {
         height: u32,
         channels: usize,
     },
-    #[error("image size {width} x {height} is not supported by png (1 ..= {} per side)", u32::MAX)]
+    #[error(
+        "image size {width} x {height} is not supported by png (1 ..= {} per side)",
+        u32::MAX
+    )]
     BadSize { width: u32, height: u32 },
 }
 

@@ -70,14 +70,7 @@ pub fn run(args: &Args) -> Result<Status> {
     // `MeshError::Backend` says it was one).
     let mut engine = args.compute.engine()?;
     let tri = engine.run(|b| {
-        mesh::reconstruct_node(
-            b,
-            &mut doc,
-            index,
-            &conventions,
-            &options,
-            &mut on_progress,
-        )
+        mesh::reconstruct_node(b, &mut doc, index, &conventions, &options, &mut on_progress)
     })?;
     bar.finish_and_clear();
     match format {
