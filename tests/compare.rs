@@ -1,30 +1,165 @@
-//! SEMANTICS.md section 14 comparisons for the suites. The checks are
-//! `nerf_asset_tools::tolerance`'s, the ones `compare` reports with; each returns
-//! `Err(report)` naming the worst cases (index, the caller's description of the input, both
-//! outputs, difference). A failed pixel comparison also writes the images.
+//! SEMANTICS.md section 14 comparisons. Each returns `Err(report)` naming the worst cases
+//! (index, the caller's description of the input, both outputs, difference).
 
 use nerf_asset_core::Image;
-use nerf_asset_tools::images::{write_comparison, FloatImage};
-use nerf_asset_tools::tolerance::check_pixels;
-pub use nerf_asset_tools::tolerance::{close, identical, ENCODE_TOL, MLP_TOL};
+
+/// Section 14: encoded features `|diff| <= 1e-5 + 1e-5 |x|`.
+pub const ENCODE_TOL: (f32, f32) = (1e-5, 1e-5);
+/// Section 14: MLP outputs `|diff| <= 1e-4 + 1e-4 |x|`.
+pub const MLP_TOL: (f32, f32) = (1e-4, 1e-4);
+/// Section 14: pixels within 2/255 on at least 99.9%, mean |diff| <= 0.25/255.
+pub const PIXEL_TOL: f32 = 2.0 / 255.0;
+pub const PIXEL_FRACTION: f64 = 0.999;
+pub const PIXEL_MEAN: f64 = 0.25 / 255.0;
+
+/// How many worst cases a report lists.
+const WORST: usize = 6;
+
+/// `|a - b| <= abs + rel |a|` element-wise (`a` is the reference); `stride` groups elements
+/// into items for `describe(item)`.
+pub fn close(
+    what: &str,
+    a: &[f32],
+    b: &[f32],
+    (abs, rel): (f32, f32),
+    stride: usize,
+    describe: impl Fn(usize) -> String,
+) -> Result<(), String> {
+    if a.len() != b.len() {
+        return Err(format!(
+            "{what}: lengths differ: reference {} vs {}",
+            a.len(),
+            b.len()
+        ));
+    }
+    let mut bad: Vec<(f32, usize)> = a
+        .iter()
+        .zip(b)
+        .enumerate()
+        .filter_map(|(i, (&x, &y))| {
+            let d = (x - y).abs();
+            let ok = d <= abs + rel * x.abs();
+            (!ok || d.is_nan()).then_some((if d.is_nan() { f32::INFINITY } else { d }, i))
+        })
+        .collect();
+    if bad.is_empty() {
+        return Ok(());
+    }
+    bad.sort_by(|p, q| q.0.total_cmp(&p.0));
+    let mut msg = format!(
+        "{what}: {} of {} values outside |diff| <= {abs:e} + {rel:e}|x| (SEMANTICS.md 14); worst:\n",
+        bad.len(),
+        a.len()
+    );
+    for &(d, i) in bad.iter().take(WORST) {
+        let item = i / stride.max(1);
+        msg += &format!(
+            "  item {item} [{}]: reference {} vs {} (diff {d:e}); input {}\n",
+            i % stride.max(1),
+            a[i],
+            b[i],
+            describe(item)
+        );
+    }
+    Err(msg)
+}
+
+/// Exact equality of two sequences, reporting the first mismatches.
+pub fn identical<T: PartialEq + std::fmt::Debug>(
+    what: &str,
+    a: &[T],
+    b: &[T],
+    describe: impl Fn(usize) -> String,
+) -> Result<(), String> {
+    if a.len() != b.len() {
+        return Err(format!(
+            "{what}: lengths differ: reference {} vs {}",
+            a.len(),
+            b.len()
+        ));
+    }
+    let bad: Vec<usize> = (0..a.len()).filter(|&i| a[i] != b[i]).collect();
+    if bad.is_empty() {
+        return Ok(());
+    }
+    let mut msg = format!("{what}: {} of {} differ; first:\n", bad.len(), a.len());
+    for &i in bad.iter().take(WORST) {
+        msg += &format!(
+            "  item {i}: reference {:?} vs {:?}; input {}\n",
+            a[i],
+            b[i],
+            describe(i)
+        );
+    }
+    Err(msg)
+}
+
+/// Pixel statistics of two images: (fraction of pixels whose largest channel diff <= 2/255,
+/// mean |diff| over all channels, largest diff, its pixel).
+pub fn pixel_stats(a: &Image, b: &Image) -> (f64, f64, f32, usize) {
+    let n = a.rgba.len() / 4;
+    let mut within = 0usize;
+    let mut sum = 0f64;
+    let mut worst = (0f32, 0usize);
+    for p in 0..n {
+        let mut m = 0f32;
+        for c in 0..4 {
+            let d = (a.rgba[4 * p + c] - b.rgba[4 * p + c]).abs();
+            let d = if d.is_nan() { f32::INFINITY } else { d };
+            sum += d as f64;
+            m = m.max(d);
+        }
+        if m <= PIXEL_TOL {
+            within += 1;
+        }
+        if m > worst.0 {
+            worst = (m, p);
+        }
+    }
+    (
+        within as f64 / n.max(1) as f64,
+        sum / (4 * n.max(1)) as f64,
+        worst.0,
+        worst.1,
+    )
+}
 
 /// Section 14 pixel agreement; on failure writes actual/expected/difference PNGs under
 /// `target/test-output/` and names them in the report.
 pub fn pixels_agree(case: &str, expected: &Image, actual: &Image) -> Result<(), String> {
-    let check = check_pixels(expected, actual);
-    check.report(case).map_err(|e| {
-        if check.same_size() {
-            format!("{e}; images in {}", write_images(case, expected, actual))
-        } else {
-            e
-        }
+    if (expected.width, expected.height) != (actual.width, actual.height) {
+        return Err(format!("{case}: image sizes differ"));
+    }
+    let (frac, mean, worst, at) = pixel_stats(expected, actual);
+    if frac >= PIXEL_FRACTION && mean <= PIXEL_MEAN {
+        return Ok(());
+    }
+    let dir = write_images(case, expected, actual);
+    let w = expected.width as usize;
+    Err(format!(
+        "{case}: {:.4}% of pixels within 2/255 (need 99.9%), mean |diff| {:.3}/255 (need <= 0.25/255); \
+         worst pixel ({}, {}) diff {:.4}: reference {:?} vs {:?}; images in {dir}",
+        frac * 100.0,
+        mean * 255.0,
+        at % w,
+        at / w,
+        worst,
+        &expected.rgba[4 * at..4 * at + 4],
+        &actual.rgba[4 * at..4 * at + 4],
+    ))
+}
+
+fn to_png(img: &Image, f: impl Fn(usize) -> [f32; 3]) -> image::RgbImage {
+    image::RgbImage::from_fn(img.width, img.height, |x, y| {
+        let c = f((y * img.width + x) as usize);
+        image::Rgb(c.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8))
     })
 }
 
-/// Writes `<case>-expected.png`, `<case>-actual.png` and `<case>-difference.png` (a heatmap,
-/// white at 8/255) under `target/test-output/`; returns the directory, or why not.
+/// Writes `<case>-expected.png`, `<case>-actual.png`, `<case>-difference.png` (x16).
 pub fn write_images(case: &str, expected: &Image, actual: &Image) -> String {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/test-output");
+    let _ = std::fs::create_dir_all(&dir);
     let name: String = case
         .chars()
         .map(|c| {
@@ -35,17 +170,15 @@ pub fn write_images(case: &str, expected: &Image, actual: &Image) -> String {
             }
         })
         .collect();
-    match write_comparison(&dir, &name, rgba(actual), rgba(expected), 8.0 / 255.0) {
-        Ok(_) => dir.display().to_string(),
-        Err(e) => format!("(none written: {e})"),
+    for (img, which) in [(expected, "expected"), (actual, "actual")] {
+        let _ = to_png(img, |p| {
+            [img.rgba[4 * p], img.rgba[4 * p + 1], img.rgba[4 * p + 2]]
+        })
+        .save(dir.join(format!("{name}-{which}.png")));
     }
-}
-
-fn rgba(i: &Image) -> FloatImage<'_> {
-    FloatImage {
-        width: i.width,
-        height: i.height,
-        channels: 4,
-        data: &i.rgba,
-    }
+    let _ = to_png(expected, |p| {
+        [0, 1, 2].map(|c| (expected.rgba[4 * p + c] - actual.rgba[4 * p + c]).abs() * 16.0)
+    })
+    .save(dir.join(format!("{name}-difference.png")));
+    dir.display().to_string()
 }

@@ -4,12 +4,11 @@
 
 use glam::Vec3;
 use nerf_asset_core::grid::GridGeometry;
-use nerf_asset_core::{Backend, Camera, Conventions, Model, RenderOptions};
+use nerf_asset_core::{reference, Backend, Camera, Conventions, GridMode, Model, RenderOptions};
 use nerf_asset_cpu::Cpu;
 use nerf_asset_tests::assets::{self, Spec};
 use nerf_asset_tests::compare::{close, identical, pixels_agree, ENCODE_TOL, MLP_TOL};
 use nerf_asset_tests::gpu::wgpu_for;
-use nerf_asset_tools::tolerance::{check_baked, hash_safe, near_integer};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 
@@ -93,6 +92,23 @@ fn spec_strategy() -> impl Strategy<Value = Spec> {
 fn conventions_strategy() -> impl Strategy<Value = Conventions> {
     let all = assets::all_conventions();
     (0..all.len()).prop_map(move |i| all[i])
+}
+
+/// A point is "safe" for exact comparisons when no scaled hash coordinate and no continuous
+/// grid index lies within 1e-4 of an integer (SEMANTICS.md 14).
+fn near_integer(v: Vec3) -> bool {
+    v.to_array().iter().any(|x| (x - x.round()).abs() < 1e-4)
+}
+
+fn hash_safe(m: &Model, p: Vec3) -> bool {
+    let c = &m.conventions;
+    let u = reference::warp(c.warp, p, m.warp_bound, m.bbox_min, m.bbox_max);
+    m.res.iter().all(|&r| {
+        !near_integer(match c.grid_mode {
+            GridMode::UniformHash => u * r as f32,
+            GridMode::Tcnn => u * (r as f32 - 1.0) + Vec3::splat(0.5),
+        })
+    })
 }
 
 fn fail(e: String) -> TestCaseError {
@@ -180,11 +196,20 @@ fn stages_agree(
     .map_err(|e| fail(format!("{e}{ctx}")))?;
     let qa = assets::quantize_density(&a, shape);
     let qb = assets::quantize_density(&b, shape);
-    check_baked(&qa.data, &qb.data)
-        .report("baked density", |i| {
-            format!("node {:?} density {} vs {}", g.unflatten(i), a[i], b[i])
-        })
-        .map_err(|e| fail(format!("{e}{ctx}")))?;
+    let off: Vec<usize> = (0..qa.data.len())
+        .filter(|&i| qa.data[i] != qb.data[i])
+        .collect();
+    let worse = off.iter().any(|&i| qa.data[i].abs_diff(qb.data[i]) > 1);
+    // 0.1% of a tiny grid is less than one node: allow one node when the grid is small.
+    let allowed = (qa.data.len() / 1000).max(1);
+    if worse || off.len() > allowed {
+        return Err(fail(format!(
+            "baked density: {} of {} nodes differ (allowed {allowed}, at most 1 LSB); first: {:?}\n{ctx}",
+            off.len(),
+            qa.data.len(),
+            off.iter().take(5).map(|&i| (g.unflatten(i), qa.data[i], qb.data[i], a[i], b[i])).collect::<Vec<_>>()
+        )));
+    }
     Ok(())
 }
 

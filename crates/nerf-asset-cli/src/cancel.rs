@@ -1,8 +1,7 @@
 //! Ctrl-C: the first SIGINT cancels the process's [`CancelToken`], which the engine polls
 //! (per band of tiles in the CPU renderer, at every wavefront sync on wgpu, between chunks of
 //! a bake); the command then stops, its temporary files are removed as the errors unwind
-//! (see `output`; on the second SIGINT, `nerf_asset::format::publish::remove_pending`), and
-//! `main` exits 130 with one line. A second SIGINT exits at once.
+//! (see `output`), and `main` exits 130 with one line. A second SIGINT exits at once.
 
 use std::sync::LazyLock;
 
@@ -30,7 +29,7 @@ pub fn install() {
     // Failing to install (another handler already set) only loses the clean exit.
     let _ = ctrlc::set_handler(|| {
         if CANCEL.is_cancelled() {
-            nerf_asset::format::publish::remove_pending();
+            crate::output::remove_live_temps();
             std::process::exit(EXIT_INTERRUPTED as i32);
         }
         CANCEL.cancel();

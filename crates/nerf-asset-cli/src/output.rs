@@ -2,22 +2,22 @@
 //! - never overwrite an input (even with `--force`);
 //! - never replace an existing file unless `--force` (like `cp -n`/`gltf-transform`'s refusal:
 //!   a re-run that would clobber last night's bake is more often a typo than intent);
-//! - always write atomically through [`nerf_asset::format::publish`]: a temporary file in the
-//!   same directory, fsync, then a rename (or, without `--force`, a no-clobber move, so a file
-//!   that appeared meanwhile survives), then an fsync of the directory. A failure or Ctrl-C
-//!   removes the temporary file and leaves any existing output byte-identical.
-//!
-//! This module holds the policy (which paths, and whether `--force` allows replacing them);
-//! the mechanics are the format crate's.
+//! - always write atomically: a temporary file in the same directory, fsync, then a rename
+//!   (or, without `--force`, a no-clobber link, so a file that appeared meanwhile survives),
+//!   then an fsync of the directory. A failure or Ctrl-C removes the temporary file and leaves
+//!   any existing output byte-identical.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 
 use anyhow::{bail, Context, Result};
-use nerf_asset::format::publish::{Mode, Pending, PublishError};
 
 /// Outputs checked by [`check_writable`] and whether `--force` allows replacing them.
 static CHECKED: Mutex<Vec<(PathBuf, bool)>> = Mutex::new(Vec::new());
+/// Temporary files that exist now (removed on a second Ctrl-C, which exits at once).
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+static COUNTER: AtomicU64 = AtomicU64::new(0);
 
 /// Checks that `out` may be written: it is not one of `inputs` (compared after resolving
 /// symlinks and `..`), and it does not exist unless `force`. Remembers `force` for the
@@ -54,19 +54,14 @@ pub fn check_writable(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
     Ok(())
 }
 
-/// How publishing `path` treats an existing file: replaced only when it was checked with
+/// Whether publishing `path` may replace an existing file: only when it was checked with
 /// `--force` (unchecked paths are replaced, as before this policy existed).
-fn mode(path: &Path) -> Mode {
-    let force = CHECKED
+fn may_replace(path: &Path) -> bool {
+    CHECKED
         .lock()
         .ok()
         .and_then(|c| c.iter().rev().find(|(p, _)| p == path).map(|(_, f)| *f))
-        .unwrap_or(true);
-    if force {
-        Mode::Replace
-    } else {
-        Mode::NoClobber
-    }
+        .unwrap_or(true)
 }
 
 fn same_file(a: &Path, b: &Path) -> bool {
@@ -78,9 +73,9 @@ fn same_file(a: &Path, b: &Path) -> bool {
 
 /// Writes `bytes` to `path` through a temporary file in the same directory and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = Temp(Pending::with_bytes(path, bytes)?);
-    crate::cancel::check()?;
-    tmp.publish()
+    atomically(path, |tmp| {
+        std::fs::write(tmp, bytes).with_context(|| format!("could not write {}", path.display()))
+    })
 }
 
 fn dir_of(path: &Path) -> &Path {
@@ -90,34 +85,108 @@ fn dir_of(path: &Path) -> &Path {
     }
 }
 
-/// A temporary file being written beside its target, with the target's extension (writers
-/// and ffmpeg pick the format by it); removed on drop unless published.
-pub struct Temp(Pending);
+/// A temporary path beside `path`, hidden, with `path`'s extension (writers and ffmpeg pick
+/// the format by it): `.frame.png.nerf-asset-1234-0.tmp.png`.
+fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let tmp = dir_of(path).join(format!(".{name}.nerf-asset-{}-{n}.tmp", std::process::id()));
+    match path.extension() {
+        Some(ext) => tmp.with_extension(format!("tmp.{}", ext.to_string_lossy())),
+        None => tmp,
+    }
+}
+
+/// A temporary file being written; removed on drop unless published.
+pub struct Temp {
+    path: PathBuf,
+    target: PathBuf,
+    published: bool,
+}
 
 impl Temp {
-    /// Creates an empty temporary file beside `target`.
-    pub fn new(target: &Path) -> Result<Temp> {
-        Ok(Temp(Pending::new(target)?))
+    /// Reserves a temporary path beside `target` (nothing is created yet).
+    pub fn new(target: &Path) -> Temp {
+        let path = temp_path(target);
+        if let Ok(mut l) = LIVE.lock() {
+            l.push(path.clone());
+        }
+        Temp {
+            path,
+            target: target.to_path_buf(),
+            published: false,
+        }
     }
 
     pub fn path(&self) -> &Path {
-        self.0.path()
+        &self.path
     }
 
-    /// Publishes onto the target ([`Pending::publish`]), no-clobber unless `--force`
-    /// allowed replacing it.
-    pub fn publish(self) -> Result<()> {
-        let mode = mode(self.0.target());
-        self.0.publish(mode).map_err(|e: PublishError| {
-            if e.is_exists() {
-                anyhow::anyhow!(
+    /// fsyncs the temporary file, moves it onto the target (no-clobber unless `--force`
+    /// allowed replacing it) and fsyncs the directory.
+    pub fn publish(mut self) -> Result<()> {
+        let target = self.target.clone();
+        let file = std::fs::File::open(&self.path).with_context(|| {
+            format!(
+                "could not write {}: the temporary file is gone",
+                target.display()
+            )
+        })?;
+        file.sync_all()
+            .with_context(|| format!("could not write {}", target.display()))?;
+        drop(file);
+        if may_replace(&target) {
+            std::fs::rename(&self.path, &target)
+                .with_context(|| format!("could not write {}", target.display()))?;
+        } else {
+            match std::fs::hard_link(&self.path, &target) {
+                Ok(()) => {
+                    let _ = std::fs::remove_file(&self.path);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => bail!(
                     "{}: file exists (created while this command ran; use --force to overwrite it)",
-                    e.path.display()
-                )
-            } else {
-                e.into()
+                    target.display()
+                ),
+                // Filesystems without hard links: the up-front check is all we have.
+                Err(_) => std::fs::rename(&self.path, &target)
+                    .with_context(|| format!("could not write {}", target.display()))?,
             }
-        })
+        }
+        self.published = true;
+        forget_live(&self.path);
+        if let Ok(d) = std::fs::File::open(dir_of(&target)) {
+            // Makes the rename durable; not every filesystem supports it.
+            let _ = d.sync_all();
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Temp {
+    fn drop(&mut self) {
+        if !self.published {
+            let _ = std::fs::remove_file(&self.path);
+            forget_live(&self.path);
+        }
+    }
+}
+
+fn forget_live(path: &Path) {
+    if let Ok(mut l) = LIVE.lock() {
+        l.retain(|p| p != path);
+    }
+}
+
+/// Removes every temporary file still open (the second Ctrl-C, just before exiting).
+pub fn remove_live_temps() {
+    // try_lock: the handler must not wait on a thread it interrupts.
+    if let Ok(l) = LIVE.try_lock() {
+        for p in l.iter() {
+            let _ = std::fs::remove_file(p);
+        }
     }
 }
 
@@ -125,7 +194,7 @@ impl Temp {
 /// `path` (see [`Temp::publish`]); the temporary file is removed when `write` fails, when
 /// Ctrl-C was pressed meanwhile, or when publishing fails.
 pub fn atomically<T>(path: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
-    let tmp = Temp::new(path)?;
+    let tmp = Temp::new(path);
     let v = write(tmp.path())?;
     crate::cancel::check()?;
     tmp.publish()?;
@@ -143,7 +212,10 @@ pub struct Staged {
 impl Staged {
     /// Writes `bytes` to a temporary file for `path`.
     pub fn write(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
-        self.files.push(Temp(Pending::with_bytes(path, bytes)?));
+        let tmp = Temp::new(path);
+        std::fs::write(tmp.path(), bytes)
+            .with_context(|| format!("could not write {}", path.display()))?;
+        self.files.push(tmp);
         Ok(())
     }
 

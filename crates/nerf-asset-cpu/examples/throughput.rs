@@ -6,10 +6,8 @@ use std::time::Instant;
 
 use glam::Vec3;
 use nerf_asset_core::{Backend, Camera, Conventions, Model};
-use nerf_asset_cpu::testing::{random_asset, Shapes};
+use nerf_asset_cpu::testing::{random_asset, Shapes, SplitMix};
 use nerf_asset_cpu::Cpu;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 fn cpu_seconds() -> f64 {
     let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
@@ -65,10 +63,10 @@ fn main() {
     let c = m.core();
     let n = 1 << 16;
     let cam = Camera::look_at(Vec3::new(1.0, -1.0, 1.414), Vec3::ZERO, 50.0, 800, 800);
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut rng = SplitMix(7);
     let (mut coh, mut dirs) = (Vec::new(), Vec::new());
     while coh.len() < n {
-        let d = cam.ray_dir(rng.gen_range(200.0..600.0), rng.gen_range(200.0..600.0));
+        let d = cam.ray_dir(rng.uniform(200.0, 600.0), rng.uniform(200.0, 600.0));
         let Some((t0, _)) = nerf_asset_core::ray::slab(cam.eye, d, c.bbox_min, c.bbox_max) else {
             continue;
         };
@@ -80,9 +78,9 @@ fn main() {
     let uni: Vec<Vec3> = (0..n)
         .map(|_| {
             Vec3::new(
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
             )
         })
         .collect();

@@ -4,9 +4,26 @@
 
 use half::f16;
 use nerf_asset_format::{mlp, Asset, Grid, HashGrid, Layer, Optional};
-use rand::{Rng, RngCore, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde_json::Map;
+
+/// SplitMix64: a tiny seeded generator, so tests need no RNG dependency.
+#[derive(Debug, Clone)]
+pub struct SplitMix(pub u64);
+
+impl SplitMix {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [lo, hi).
+    pub fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
+        let x = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
+        lo + (hi - lo) * x
+    }
+}
 
 /// Shapes of a random asset.
 #[derive(Debug, Clone)]
@@ -57,13 +74,13 @@ impl Shapes {
     }
 }
 
-fn layers(rng: &mut ChaCha8Rng, n_in: usize, outs: &[usize]) -> Vec<Layer> {
+fn layers(rng: &mut SplitMix, n_in: usize, outs: &[usize]) -> Vec<Layer> {
     let mut n = n_in;
     outs.iter()
         .map(|&o| {
             let a = 2.0 / (n as f32).sqrt();
-            let logical: Vec<f32> = (0..n * o).map(|_| rng.gen_range(-a..a)).collect();
-            let bias = (0..o).map(|_| rng.gen_range(-0.5..0.5)).collect();
+            let logical: Vec<f32> = (0..n * o).map(|_| rng.uniform(-a, a)).collect();
+            let bias = (0..o).map(|_| rng.uniform(-0.5, 0.5)).collect();
             let l = layer(&logical, bias, n, o);
             n = o;
             l
@@ -83,10 +100,10 @@ pub fn layer(logical: &[f32], bias: Vec<f32>, n_in: usize, n_out: usize) -> Laye
 
 /// Seeded random weights and table; density grid with about half the nodes empty.
 pub fn random_asset(shapes: &Shapes, seed: u64) -> Asset {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut rng = SplitMix(seed);
     let s = shapes;
     let table = (0..s.levels * s.table_size * s.features)
-        .map(|_| f16::from_f32(rng.gen_range(-1.0..1.0)))
+        .map(|_| f16::from_f32(rng.uniform(-1.0, 1.0)))
         .collect();
     let spatial = layers(&mut rng, s.levels * s.features, &s.spatial);
     let nf = s.spatial.last().copied().unwrap_or(4) - 4;

@@ -8,10 +8,8 @@ use nerf_asset_core::reference::{
     vertex_index, warp,
 };
 use nerf_asset_core::*;
-use nerf_asset_cpu::testing::{layer, random_asset, Shapes};
+use nerf_asset_cpu::testing::{layer, random_asset, Shapes, SplitMix};
 use nerf_asset_cpu::Cpu;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 fn prepare(asset: &Asset, c: &Conventions) -> nerf_asset_cpu::CpuModel {
     Cpu::new()
@@ -20,15 +18,9 @@ fn prepare(asset: &Asset, c: &Conventions) -> nerf_asset_cpu::CpuModel {
 }
 
 fn points(n: usize, seed: u64, r: f32) -> Vec<Vec3> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut rng = SplitMix(seed);
     (0..n)
-        .map(|_| {
-            Vec3::new(
-                rng.gen_range(-r..r),
-                rng.gen_range(-r..r),
-                rng.gen_range(-r..r),
-            )
-        })
+        .map(|_| Vec3::new(rng.uniform(-r, r), rng.uniform(-r, r), rng.uniform(-r, r)))
         .collect()
 }
 

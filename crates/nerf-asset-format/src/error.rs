@@ -96,12 +96,3 @@ impl FormatError {
         }
     }
 }
-
-impl From<crate::publish::PublishError> for FormatError {
-    fn from(e: crate::publish::PublishError) -> Self {
-        FormatError::Io {
-            path: e.path,
-            source: e.source,
-        }
-    }
-}

@@ -63,12 +63,6 @@ impl ExampleShape {
 }
 
 /// SplitMix64: a tiny, well-distributed generator so this module needs no `rand`.
-///
-/// The one hand-written PRNG left in the workspace on purpose (elsewhere it is
-/// `rand_chacha::ChaCha8Rng`): the committed fixtures (`fixtures/valid`, and the invalid corpus
-/// built on these assets) come from its values, so replacing it would regenerate them all
-/// (`cargo xtask gen-fixtures --check` pins them), and the lowest crate would gain a `rand`
-/// dependency for it.
 struct Mix(u64);
 
 impl Mix {

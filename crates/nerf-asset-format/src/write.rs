@@ -10,6 +10,7 @@ use crate::validate::validate_asset;
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 use std::borrow::Cow;
+use std::io::Write;
 use std::path::Path;
 
 /// The generator string the writer puts in `asset.generator`.
@@ -364,9 +365,8 @@ impl Document {
             .map_err(|e| FormatError::write(format!("cannot write glb: {e}")))
     }
 
-    /// Writes `.gltf` or `.glb` by the path's extension, atomically, replacing what is there
-    /// ([`crate::publish`]: a temporary file in the same directory, fsynced, renamed over the
-    /// target; the permissions of the file it replaces, else 0644).
+    /// Writes `.gltf` or `.glb` by the path's extension, atomically (a temporary file in the
+    /// same directory, renamed over the target).
     pub fn write_path(&self, path: impl AsRef<Path>) -> Result<(), FormatError> {
         let path = path.as_ref();
         let bytes = match crate::document::glb_hint(path) {
@@ -377,7 +377,30 @@ impl Document {
             )),
         }
         .map_err(|e| e.with_file(path.to_path_buf()))?;
-        crate::publish::write(path, &bytes, crate::publish::Mode::Replace)?;
+        let io_err = |source| FormatError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(".nerf-asset-").suffix(".tmp");
+        // A temp file is private (0600); the result gets the usual 0644, or the permissions
+        // of the file it replaces.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let perms = std::fs::metadata(path)
+                .map(|m| m.permissions())
+                .unwrap_or_else(|_| std::fs::Permissions::from_mode(0o644));
+            builder.permissions(perms);
+        }
+        let mut tmp = builder.tempfile_in(dir).map_err(io_err)?;
+        tmp.write_all(&bytes).map_err(io_err)?;
+        tmp.as_file().sync_all().map_err(io_err)?;
+        tmp.persist(path).map_err(|e| io_err(e.error))?;
         Ok(())
     }
 }

@@ -1,8 +1,7 @@
 //! Stage-by-stage comparison of two backends over a set of assets (`cargo xtask compare`):
 //! hash indices, encoding, spatial and vdep MLPs, occupancy, density nodes / baked grid and
 //! rendered pixels, each with max / mean / p99.9 error against the SEMANTICS.md section 14
-//! tolerance (the checks of [`crate::tolerance`], the ones the test suites use); a text table,
-//! a JSON report and actual/difference heatmap PNGs per fixture.
+//! tolerance; a text table, a JSON report and actual/difference heatmap PNGs per fixture.
 //!
 //! Backend A is the reference (normally the CPU). Generic over [`Backend`], so any pair works;
 //! [`compare_files`] drives them over a list of files (the CLI's `nerf-asset compare`, which
@@ -13,17 +12,13 @@ use std::path::{Path, PathBuf};
 use glam::Vec3;
 use nerf_asset::Backend;
 use nerf_asset_core::{
-    reference, resolve_orbit, Asset, Camera, CameraRequest, Conventions, Model, RenderOptions,
+    reference, resolve_orbit, Asset, Camera, CameraRequest, Conventions, GridMode, Model,
+    RenderOptions,
 };
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::bake::quantize_density;
 use crate::images::{write_comparison, FloatImage};
-use crate::tolerance::{
-    check_baked, check_close, check_pixels, differing, hash_safe, Tolerance, ENCODE_TOL, MLP_TOL,
-};
 use crate::ToolsError;
 
 /// What to compare and where to write.
@@ -164,25 +159,43 @@ fn row(
     }
 }
 
-/// A [`check_close`] of every value as a row.
-fn float_row(fixture: &str, stage: &str, a: &[f32], b: &[f32], tol: Tolerance) -> StageResult {
-    let c = check_close(a, b, tol);
+/// `|a - b|` per value and whether each is within `abs + rel |a|`.
+fn float_row(fixture: &str, stage: &str, a: &[f32], b: &[f32], abs: f32, rel: f32) -> StageResult {
+    let errs: Vec<f64> = a.iter().zip(b).map(|(x, y)| (x - y).abs() as f64).collect();
+    let bad = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| (*x - *y).abs() > abs + rel * x.abs() || (*x - *y).is_nan())
+        .count();
+    let pass = bad == 0 && a.len() == b.len();
+    let note = if pass {
+        String::new()
+    } else {
+        format!("{bad} of {} values outside", a.len())
+    };
     row(
         fixture,
         stage,
-        c.diffs.iter().map(|&d| d as f64).collect(),
-        tol.to_string(),
-        c.passed(),
-        c.note(),
+        errs,
+        format!("{abs:e} + {rel:e}|x|"),
+        pass,
+        note,
     )
 }
 
-/// Deterministic points uniformly in the box `[lo, hi]` (ChaCha8 seeded with `seed`): the
-/// probe points of `compare` and of the CLI's `bench`.
+/// Deterministic points uniformly in the box `[lo, hi]` (SplitMix64, so no RNG crate and no
+/// state to share): the probe points of `compare` and of the CLI's `bench`.
 pub fn uniform_points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut s = seed;
+    let mut next = move || {
+        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = s;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+    };
     (0..n)
-        .map(|_| lo + Vec3::from_array(rng.gen::<[f32; 3]>()) * (hi - lo))
+        .map(|_| lo + Vec3::new(next(), next(), next()) * (hi - lo))
         .collect()
 }
 
@@ -190,6 +203,18 @@ pub fn uniform_points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
 fn seeded_points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
     let ext = hi - lo;
     uniform_points(seed, n, lo - ext * 0.1, hi + ext * 0.1)
+}
+
+fn hash_safe(m: &Model, p: Vec3) -> bool {
+    let c = &m.conventions;
+    let u = reference::warp(c.warp, p, m.warp_bound, m.bbox_min, m.bbox_max);
+    m.res.iter().all(|&r| {
+        let x = match c.grid_mode {
+            GridMode::UniformHash => u * r as f32,
+            GridMode::Tcnn => u * (r as f32 - 1.0) + Vec3::splat(0.5),
+        };
+        x.to_array().iter().all(|v| (v - v.round()).abs() >= 1e-4)
+    })
 }
 
 /// Compares every stage of one asset on backends `a` (reference) and `b`.
@@ -216,7 +241,7 @@ pub fn compare_asset<A: Backend, B: Backend>(
             b.hash_indices(&mb, &safe, level)?,
         );
         total += ha.len();
-        mism += differing(&ha, &hb).len();
+        mism += ha.iter().zip(&hb).filter(|(x, y)| x != y).count();
     }
     let errs = vec![0.0; total.saturating_sub(mism)]
         .into_iter()
@@ -232,9 +257,9 @@ pub fn compare_asset<A: Backend, B: Backend>(
     ));
 
     let (ea, eb) = (a.encode(&ma, &pts)?, b.encode(&mb, &pts)?);
-    out.push(float_row(fixture, "encode", &ea, &eb, ENCODE_TOL));
+    out.push(float_row(fixture, "encode", &ea, &eb, 1e-5, 1e-5));
     let (sa, sb) = (a.spatial(&ma, &pts)?, b.spatial(&mb, &pts)?);
-    out.push(float_row(fixture, "spatial", &sa, &sb, MLP_TOL));
+    out.push(float_row(fixture, "spatial", &sa, &sb, 1e-4, 1e-4));
     let feats: Vec<f32> = sa
         .chunks(m.spatial_outputs().max(1))
         .flat_map(|s| s[4..].to_vec())
@@ -249,10 +274,10 @@ pub fn compare_asset<A: Backend, B: Backend>(
     .map(|d| if d.length() > 1e-3 { d } else { Vec3::X })
     .collect();
     let (va, vb) = (a.view(&ma, &feats, &dirs)?, b.view(&mb, &feats, &dirs)?);
-    out.push(float_row(fixture, "view", &va, &vb, MLP_TOL));
+    out.push(float_row(fixture, "view", &va, &vb, 1e-4, 1e-4));
 
     let (oa, ob) = (a.occupancy(&ma, &pts)?, b.occupancy(&mb, &pts)?);
-    let bad = differing(&oa, &ob);
+    let bad = oa.iter().zip(&ob).filter(|(x, y)| x != y).count();
     // Float points may land on either side of a node plane (SEMANTICS.md 14 pins identity only
     // on identical grid coordinates): allow 0.1% here.
     out.push(row(
@@ -263,24 +288,30 @@ pub fn compare_asset<A: Backend, B: Backend>(
             .map(|(x, y)| (x != y) as u8 as f64)
             .collect(),
         "<= 0.1% differ".into(),
-        oa.len() == ob.len() && bad.len() * 1000 <= oa.len(),
-        format!("{} of {} differ", bad.len(), oa.len()),
+        bad * 1000 <= oa.len(),
+        format!("{bad} of {} differ", oa.len()),
     ));
 
     let shape = asset.density.shape;
     let (da, db) = (a.density_nodes(&ma, shape)?, b.density_nodes(&mb, shape)?);
-    out.push(float_row(fixture, "density_nodes", &da, &db, MLP_TOL));
+    out.push(float_row(fixture, "density_nodes", &da, &db, 1e-4, 1e-4));
     // The bake's own quantization (each backend relative to its own maximum), as
     // `nerf-asset bake` would store it.
     let (qa, qb) = (quantize_density(&da)?.data, quantize_density(&db)?.data);
-    let baked = check_baked(&qa, &qb);
+    let lsb: Vec<f64> = qa
+        .iter()
+        .zip(&qb)
+        .map(|(x, y)| x.abs_diff(*y) as f64)
+        .collect();
+    let off = lsb.iter().filter(|&&d| d > 0.0).count();
+    let pass = qa.len() == qb.len() && lsb.iter().all(|&d| d <= 1.0) && off * 1000 <= lsb.len();
     out.push(row(
         fixture,
         "baked_density",
-        baked.lsb().into_iter().map(f64::from).collect(),
+        lsb,
         "1 LSB on <= 0.1%".into(),
-        baked.passed(),
-        baked.note(),
+        pass,
+        format!("{off} of {} nodes differ", qa.len()),
     ));
     if let Some(dir) = &o.out {
         let slice = |q: &[u8]| density_slice(&m, shape, q);
@@ -309,7 +340,38 @@ pub fn compare_asset<A: Backend, B: Backend>(
     let cam = Camera::orbit(&params, o.width, o.height);
     let ro = RenderOptions::from_asset(asset);
     let (ia, ib) = (a.render(&ma, &cam, &ro)?, b.render(&mb, &cam, &ro)?);
-    let pixels = check_pixels(&ia, &ib);
+    let n = ia.rgba.len() / 4;
+    let per_pixel: Vec<f64> = (0..n)
+        .map(|p| {
+            (0..4)
+                .map(|c| {
+                    let d = (ia.rgba[4 * p + c] - ib.rgba[4 * p + c]).abs() as f64;
+                    if d.is_nan() {
+                        f64::INFINITY
+                    } else {
+                        d
+                    }
+                })
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let mean_all = ia
+        .rgba
+        .iter()
+        .zip(&ib.rgba)
+        .map(|(x, y)| (x - y).abs() as f64)
+        .sum::<f64>()
+        / ia.rgba.len().max(1) as f64;
+    let within = per_pixel.iter().filter(|&&d| d <= 2.0 / 255.0).count();
+    let pass = ia.rgba.len() == ib.rgba.len()
+        && mean_all.is_finite()
+        && within as f64 >= 0.999 * n as f64
+        && mean_all <= 0.25 / 255.0;
+    let note = format!(
+        "{:.3}% within 2/255, mean {:.3}/255",
+        100.0 * within as f64 / n.max(1) as f64,
+        mean_all * 255.0
+    );
     if let Some(dir) = &o.out {
         write_heatmaps(
             dir,
@@ -326,12 +388,12 @@ pub fn compare_asset<A: Backend, B: Backend>(
     let mut r = row(
         fixture,
         "render",
-        pixels.per_pixel.iter().map(|&d| d as f64).collect(),
+        per_pixel,
         "2/255 on 99.9%, mean 0.25/255".into(),
-        pixels.passed(),
-        pixels.note(),
+        pass,
+        note,
     );
-    r.mean = pixels.mean;
+    r.mean = mean_all;
     out.push(r);
     Ok((out, files))
 }

@@ -3,9 +3,8 @@
 //! What it is for: building synthetic assets in memory ([`synth`]), rebaking density and
 //! distance grids from the MLP ([`bake`], with the exact distance transform in [`edt`]),
 //! the SEMANTICS.md section 8 consistency check ([`check_density`]), convention recovery
-//! ([`calibrate`], section 13), table files ([`tables`]: CSV, JSON, NPY, NPZ), the query
-//! itself ([`query_io`]) and the section 14 backend-agreement checks ([`tolerance`], reported
-//! by [`compare`]). Everything is generic over `nerf_asset_core::Backend`. What it is not: no argument parsing or progress
+//! ([`calibrate`], section 13), table files ([`tables`]: CSV, JSON, NPY, NPZ) and the
+//! query itself ([`query_io`]). Everything is generic over `nerf_asset_core::Backend`. What it is not: no argument parsing or progress
 //! bars (the CLI drives those through callbacks), no file format code (the format crate).
 
 pub mod bake;
@@ -20,6 +19,5 @@ pub mod mesh;
 pub mod query_io;
 pub mod synth;
 pub mod tables;
-pub mod tolerance;
 
 pub use error::ToolsError;

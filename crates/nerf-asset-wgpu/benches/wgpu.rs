@@ -23,10 +23,8 @@ use glam::Vec3;
 use nerf_asset_core::{
     resolve_orbit, Asset, Backend, Camera, CameraRequest, Conventions, Model, RenderOptions,
 };
-use nerf_asset_cpu::testing::{random_asset, solid_box, Shapes};
+use nerf_asset_cpu::testing::{random_asset, solid_box, Shapes, SplitMix};
 use nerf_asset_wgpu::Wgpu;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name)
@@ -36,13 +34,13 @@ fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
 }
 
 fn points(m: &Model, n: usize, seed: u64) -> Vec<Vec3> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut rng = SplitMix(seed);
     (0..n)
         .map(|_| {
             Vec3::new(
-                rng.gen_range(m.bbox_min.x..m.bbox_max.x),
-                rng.gen_range(m.bbox_min.y..m.bbox_max.y),
-                rng.gen_range(m.bbox_min.z..m.bbox_max.z),
+                rng.uniform(m.bbox_min.x, m.bbox_max.x),
+                rng.uniform(m.bbox_min.y, m.bbox_max.y),
+                rng.uniform(m.bbox_min.z, m.bbox_max.z),
             )
         })
         .collect()

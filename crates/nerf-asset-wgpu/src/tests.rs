@@ -5,34 +5,38 @@ use glam::{UVec3, Vec3};
 use half::f16;
 use nerf_asset_core::{reference, Backend, Control, Conventions, GridMode, Model};
 use nerf_asset_format::{Asset, Grid, HashGrid, Layer, Optional};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 use crate::Wgpu;
 
-/// Uniform in [-1, 1).
-fn sym(rng: &mut ChaCha8Rng) -> f32 {
-    rng.gen_range(-1.0..1.0)
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f32 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    }
 }
 
-fn layer(rng: &mut ChaCha8Rng, n_in: usize, n_out: usize) -> Layer {
+fn layer(rng: &mut Lcg, n_in: usize, n_out: usize) -> Layer {
     Layer {
-        weight: (0..n_in * n_out).map(|_| sym(rng) * 0.5).collect(),
+        weight: (0..n_in * n_out).map(|_| rng.next() * 0.5).collect(),
         weight_shape: vec![n_in as u64, n_out as u64],
-        bias: (0..n_out).map(|_| sym(rng) * 0.1).collect(),
+        bias: (0..n_out).map(|_| rng.next() * 0.1).collect(),
         bias_shape: vec![n_out as u64],
     }
 }
 
 fn tiny(table_size: usize) -> Asset {
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut rng = Lcg(7);
     let (l, f) = (2, 2);
     Asset {
         hash_grid: HashGrid {
             shape: [l, table_size, f],
             res: vec![3, 9],
             table: (0..l * table_size * f)
-                .map(|_| f16::from_f32(sym(&mut rng)))
+                .map(|_| f16::from_f32(rng.next()))
                 .collect(),
         },
         spatial_mlp: vec![layer(&mut rng, 4, 8), layer(&mut rng, 8, 8)],
@@ -71,9 +75,9 @@ fn backend() -> Option<Wgpu> {
 }
 
 fn pts(n: usize) -> Vec<Vec3> {
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut rng = Lcg(11);
     (0..n)
-        .map(|_| Vec3::new(sym(&mut rng), sym(&mut rng), sym(&mut rng)) * 1.1)
+        .map(|_| Vec3::new(rng.next(), rng.next(), rng.next()) * 1.1)
         .collect()
 }
 

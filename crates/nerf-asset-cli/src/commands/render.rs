@@ -457,7 +457,7 @@ impl Drop for Mp4Writer {
 
 impl Mp4Writer {
     fn start(out: &Path, width: u32, height: u32, fps: u32) -> Result<Mp4Writer> {
-        let tmp = output::Temp::new(out)?;
+        let tmp = output::Temp::new(out);
         let child = std::process::Command::new("ffmpeg")
             .args([
                 "-hide_banner",

@@ -3,10 +3,8 @@
 
 use glam::Vec3;
 use nerf_asset_core::{Backend, Camera, Conventions, Model};
-use nerf_asset_cpu::testing::{random_asset, Shapes};
+use nerf_asset_cpu::testing::{random_asset, Shapes, SplitMix};
 use nerf_asset_cpu::{Cpu, CpuModel};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 /// Points per measured batch.
 pub const N: usize = 1 << 16;
@@ -28,10 +26,10 @@ pub fn full_random(cpu: &Cpu) -> CpuModel {
 pub fn coherent(m: &CpuModel) -> (Vec<Vec3>, Vec<Vec3>) {
     let c = m.core();
     let cam = Camera::look_at(Vec3::new(1.0, -1.0, 1.414), Vec3::ZERO, 50.0, 800, 800);
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut rng = SplitMix(7);
     let (mut pts, mut dirs) = (Vec::with_capacity(N), Vec::with_capacity(N));
     while pts.len() < N {
-        let d = cam.ray_dir(rng.gen_range(200.0..600.0), rng.gen_range(200.0..600.0));
+        let d = cam.ray_dir(rng.uniform(200.0, 600.0), rng.uniform(200.0, 600.0));
         let Some((t0, _)) = nerf_asset_core::ray::slab(cam.eye, d, c.bbox_min, c.bbox_max) else {
             continue;
         };
@@ -45,12 +43,12 @@ pub fn coherent(m: &CpuModel) -> (Vec<Vec3>, Vec<Vec3>) {
 
 /// Uniformly random points in the box, random directions.
 pub fn uniform(n: usize) -> (Vec<Vec3>, Vec<Vec3>) {
-    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let mut rng = SplitMix(8);
     let mut v = || {
         Vec3::new(
-            rng.gen_range(-1.0..1.0),
-            rng.gen_range(-1.0..1.0),
-            rng.gen_range(-1.0..1.0),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
         )
     };
     let pts: Vec<Vec3> = (0..n).map(|_| v()).collect();
