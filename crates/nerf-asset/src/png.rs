@@ -16,36 +16,12 @@ pub enum BitDepth {
     Sixteen,
 }
 
-<<<<<<< HEAD
-/// Why pixels could not be encoded.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum PngError {
-    #[error("png encoding failed: {0}")]
-    Encode(#[from] png::EncodingError),
-    #[error(
-        "image buffer has {got} values, expected {expected} ({width} x {height} x {channels})"
-    )]
-    BadBuffer {
-        got: usize,
-        expected: usize,
-        width: u32,
-        height: u32,
-        channels: usize,
-    },
-    #[error(
-        "image size {width} x {height} is not supported by png (1 ..= {} per side)",
-        u32::MAX
-    )]
-    BadSize { width: u32, height: u32 },
-=======
 fn clamp01(v: f32) -> f32 {
     if v.is_nan() {
         0.0
     } else {
         v.clamp(0.0, 1.0)
     }
->>>>>>> parent of b3252cd (Merge branch 'dedupe': one atomic/no-clobber publish, one section 14 checker, one seeded RNG; the engine's PNG encoder is the one the tools use)
 }
 
 /// SEMANTICS.md section 11: `round(255 v)` of the clamped value (NaN becomes 0).
@@ -72,7 +48,11 @@ pub fn encode_png(
         1 => png::ColorType::Grayscale,
         3 => png::ColorType::Rgb,
         4 => png::ColorType::Rgba,
-        n => return Err(Error::Image(format!("{n} channels per pixel (expected 1, 3 or 4)"))),
+        n => {
+            return Err(Error::Image(format!(
+                "{n} channels per pixel (expected 1, 3 or 4)"
+            )))
+        }
     };
     if data.len() as u64 != width as u64 * height as u64 * channels as u64 {
         return Err(Error::Image(format!(
@@ -92,7 +72,9 @@ pub fn encode_png(
             BitDepth::Sixteen => {
                 enc.set_depth(png::BitDepth::Sixteen);
                 // PNG stores 16-bit samples big-endian.
-                data.iter().flat_map(|&v| quantize16(v).to_be_bytes()).collect()
+                data.iter()
+                    .flat_map(|&v| quantize16(v).to_be_bytes())
+                    .collect()
             }
         };
         let mut w = enc
