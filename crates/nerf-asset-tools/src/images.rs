@@ -20,6 +20,8 @@ pub enum ImageError {
     },
     #[error("png encoding failed: {0}")]
     Png(#[from] png::EncodingError),
+    #[error(transparent)]
+    Encode(#[from] nerf_asset::PngError),
     #[error("gif encoding failed: {0}")]
     Gif(#[from] gif::EncodingError),
     #[error(
@@ -43,24 +45,12 @@ pub enum ImageError {
     SizeMismatch { a: (u32, u32), b: (u32, u32) },
 }
 
-/// PNG sample depth.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum BitDepth {
-    #[default]
-    Eight,
-    Sixteen,
-}
+pub use nerf_asset::{quantize16, quantize8, BitDepth, FloatImage};
 
-/// SEMANTICS.md section 11: `round(255 v)` of the clamped value (NaN becomes 0).
-#[inline]
-pub fn quantize8(v: f32) -> u8 {
-    (clamp01(v) * 255.0).round() as u8
-}
-
-/// SEMANTICS.md section 11: `round(65535 v)` of the clamped value (NaN becomes 0).
-#[inline]
-pub fn quantize16(v: f32) -> u16 {
-    (clamp01(v) * 65535.0).round() as u16
+/// Encodes a float image as PNG bytes with an sRGB chunk ([`nerf_asset::encode_png`], the
+/// engine's one encoder).
+pub fn encode_png(img: FloatImage<'_>, depth: BitDepth) -> Result<Vec<u8>, ImageError> {
+    Ok(nerf_asset::encode_png(img, depth)?)
 }
 
 #[inline]
@@ -70,74 +60,6 @@ fn clamp01(v: f32) -> f32 {
     } else {
         v.clamp(0.0, 1.0)
     }
-}
-
-/// A float image: `data[(y * width + x) * channels + c]`, `channels` in 1..=4
-/// (gray, gray+alpha, RGB, RGBA).
-#[derive(Debug, Clone, Copy)]
-pub struct FloatImage<'a> {
-    pub width: u32,
-    pub height: u32,
-    pub channels: usize,
-    pub data: &'a [f32],
-}
-
-impl FloatImage<'_> {
-    fn check(&self) -> Result<(), ImageError> {
-        let expected = self.width as usize * self.height as usize * self.channels;
-        if !(1..=4).contains(&self.channels) || self.data.len() != expected {
-            return Err(ImageError::BadBuffer {
-                got: self.data.len(),
-                expected,
-                width: self.width,
-                height: self.height,
-                channels: self.channels,
-            });
-        }
-        if self.width == 0 || self.height == 0 {
-            return Err(ImageError::BadSize {
-                width: self.width,
-                height: self.height,
-                what: "png",
-                max: u32::MAX,
-            });
-        }
-        Ok(())
-    }
-}
-
-/// Encodes a float image as PNG bytes with an sRGB chunk.
-pub fn encode_png(img: FloatImage<'_>, depth: BitDepth) -> Result<Vec<u8>, ImageError> {
-    img.check()?;
-    let mut out = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut out, img.width, img.height);
-        enc.set_color(match img.channels {
-            1 => png::ColorType::Grayscale,
-            2 => png::ColorType::GrayscaleAlpha,
-            3 => png::ColorType::Rgb,
-            _ => png::ColorType::Rgba,
-        });
-        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-        let bytes: Vec<u8> = match depth {
-            BitDepth::Eight => {
-                enc.set_depth(png::BitDepth::Eight);
-                img.data.iter().map(|&v| quantize8(v)).collect()
-            }
-            BitDepth::Sixteen => {
-                enc.set_depth(png::BitDepth::Sixteen);
-                // PNG stores 16-bit samples big-endian.
-                img.data
-                    .iter()
-                    .flat_map(|&v| quantize16(v).to_be_bytes())
-                    .collect()
-            }
-        };
-        let mut writer = enc.write_header()?;
-        writer.write_image_data(&bytes)?;
-        writer.finish()?;
-    }
-    Ok(out)
 }
 
 /// Encodes 8-bit RGB bytes (already quantized) as PNG with an sRGB chunk.

@@ -101,7 +101,7 @@ pub use nerf_asset_core::{
     RenderStats,
 };
 pub use nerf_asset_format::{FormatError, Limits};
-pub use png::{encode_png, quantize16, quantize8, save_png, BitDepth};
+pub use png::{encode_png, quantize16, quantize8, save_png, BitDepth, FloatImage, PngError};
 pub use scene::Scene;
 
 /// Errors of the engine. Backend and core errors stay typed ([`Error::Backend`] carries
@@ -127,8 +127,8 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
-    #[error("cannot encode the image: {0}")]
-    Image(String),
+    #[error(transparent)]
+    Png(#[from] PngError),
 }
 
 impl Error {

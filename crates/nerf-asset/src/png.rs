@@ -1,5 +1,6 @@
-//! Saving a rendered [`Image`] as a PNG, the way `nerf-asset render` does (SEMANTICS.md
-//! section 11 quantization: `round(255 v)` of the clamped value, NaN becoming 0).
+//! PNG output of rendered pixels, the one encoder the CLI, the tools and library users share:
+//! 8 or 16-bit, an sRGB chunk, SEMANTICS.md section 11 quantization (`round(255 v)` of the
+//! clamped value, NaN becoming 0).
 
 use std::io::Write;
 use std::path::Path;
@@ -16,12 +17,27 @@ pub enum BitDepth {
     Sixteen,
 }
 
-fn clamp01(v: f32) -> f32 {
-    if v.is_nan() {
-        0.0
-    } else {
-        v.clamp(0.0, 1.0)
-    }
+/// Why pixels could not be encoded.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PngError {
+    #[error("png encoding failed: {0}")]
+    Encode(#[from] png::EncodingError),
+    #[error(
+        "image buffer has {got} values, expected {expected} ({width} x {height} x {channels})"
+    )]
+    BadBuffer {
+        got: usize,
+        expected: usize,
+        width: u32,
+        height: u32,
+        channels: usize,
+    },
+    #[error(
+        "image size {width} x {height} is not supported by png (1 ..= {} per side)",
+        u32::MAX
+    )]
+    BadSize { width: u32, height: u32 },
 }
 
 /// SEMANTICS.md section 11: `round(255 v)` of the clamped value (NaN becomes 0).
@@ -36,62 +52,98 @@ pub fn quantize16(v: f32) -> u16 {
     (clamp01(v) * 65535.0).round() as u16
 }
 
-/// Encodes `channels`-channel (1 gray, 3 RGB, 4 RGBA) float samples in [0, 1] as a PNG.
-pub fn encode_png(
-    width: u32,
-    height: u32,
-    channels: usize,
-    data: &[f32],
-    depth: BitDepth,
-) -> Result<Vec<u8>, Error> {
-    let color = match channels {
-        1 => png::ColorType::Grayscale,
-        3 => png::ColorType::Rgb,
-        4 => png::ColorType::Rgba,
-        n => {
-            return Err(Error::Image(format!(
-                "{n} channels per pixel (expected 1, 3 or 4)"
-            )))
-        }
-    };
-    if data.len() as u64 != width as u64 * height as u64 * channels as u64 {
-        return Err(Error::Image(format!(
-            "{} samples for a {width} x {height} image of {channels} channels",
-            data.len()
-        )));
+#[inline]
+fn clamp01(v: f32) -> f32 {
+    if v.is_nan() {
+        0.0
+    } else {
+        v.clamp(0.0, 1.0)
     }
+}
+
+/// A float image: `data[(y * width + x) * channels + c]`, `channels` in 1..=4
+/// (gray, gray+alpha, RGB, RGBA).
+#[derive(Debug, Clone, Copy)]
+pub struct FloatImage<'a> {
+    pub width: u32,
+    pub height: u32,
+    pub channels: usize,
+    pub data: &'a [f32],
+}
+
+impl<'a> FloatImage<'a> {
+    /// A rendered frame's RGBA.
+    pub fn rgba(image: &'a Image) -> FloatImage<'a> {
+        FloatImage {
+            width: image.width,
+            height: image.height,
+            channels: 4,
+            data: &image.rgba,
+        }
+    }
+
+    /// Error unless `data` holds `width x height x channels` values and both sides are non-zero.
+    pub fn check(&self) -> Result<(), PngError> {
+        let expected = self.width as usize * self.height as usize * self.channels;
+        if !(1..=4).contains(&self.channels) || self.data.len() != expected {
+            return Err(PngError::BadBuffer {
+                got: self.data.len(),
+                expected,
+                width: self.width,
+                height: self.height,
+                channels: self.channels,
+            });
+        }
+        if self.width == 0 || self.height == 0 {
+            return Err(PngError::BadSize {
+                width: self.width,
+                height: self.height,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Encodes a float image as PNG bytes with an sRGB chunk.
+pub fn encode_png(img: FloatImage<'_>, depth: BitDepth) -> Result<Vec<u8>, PngError> {
+    img.check()?;
     let mut out = Vec::new();
     {
-        let mut enc = png::Encoder::new(&mut out, width, height);
-        enc.set_color(color);
+        let mut enc = png::Encoder::new(&mut out, img.width, img.height);
+        enc.set_color(match img.channels {
+            1 => png::ColorType::Grayscale,
+            2 => png::ColorType::GrayscaleAlpha,
+            3 => png::ColorType::Rgb,
+            _ => png::ColorType::Rgba,
+        });
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
         let bytes: Vec<u8> = match depth {
             BitDepth::Eight => {
                 enc.set_depth(png::BitDepth::Eight);
-                data.iter().map(|&v| quantize8(v)).collect()
+                img.data.iter().map(|&v| quantize8(v)).collect()
             }
             BitDepth::Sixteen => {
                 enc.set_depth(png::BitDepth::Sixteen);
                 // PNG stores 16-bit samples big-endian.
-                data.iter()
+                img.data
+                    .iter()
                     .flat_map(|&v| quantize16(v).to_be_bytes())
                     .collect()
             }
         };
-        let mut w = enc
-            .write_header()
-            .map_err(|e| Error::Image(e.to_string()))?;
-        w.write_image_data(&bytes)
-            .map_err(|e| Error::Image(e.to_string()))?;
+        let mut writer = enc.write_header()?;
+        writer.write_image_data(&bytes)?;
+        writer.finish()?;
     }
     Ok(out)
 }
 
-/// Writes `image` to `path` as an 8-bit RGBA PNG. The file is written beside its destination
-/// and renamed into place when complete, so a failure never leaves a partial PNG; an
-/// existing file is replaced.
+/// Writes `image` to `path` as an 8-bit RGBA PNG (what `nerf-asset render --alpha` writes).
+/// The file is written beside its destination and renamed into place when complete, so a
+/// failure never leaves a partial PNG; an existing file is replaced.
 pub fn save_png(image: &Image, path: impl AsRef<Path>) -> Result<(), Error> {
     let path = path.as_ref();
-    let bytes = encode_png(image.width, image.height, 4, &image.rgba, BitDepth::Eight)?;
+    let bytes = encode_png(FloatImage::rgba(image), BitDepth::Eight)?;
     let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,
