@@ -335,7 +335,10 @@ mod tests {
         };
         assert!(matches!(
             encode_png(img, BitDepth::Eight),
-            Err(ImageError::BadBuffer { got: 5, .. })
+            Err(ImageError::Encode(nerf_asset::PngError::BadBuffer {
+                got: 5,
+                ..
+            }))
         ));
         assert!(encode_gif(70000, 1, &[], 4).is_err());
     }
