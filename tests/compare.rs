@@ -182,3 +182,93 @@ pub fn write_images(case: &str, expected: &Image, actual: &Image) -> String {
     .save(dir.join(format!("{name}-difference.png")));
     dir.display().to_string()
 }
+
+/// Section 14 depth: where the reference's alpha (`sum w`) is at least 0.5, `|diff| <= 1e-3`
+/// of the bbox diagonal on at least 99.9% of those pixels. Both images must carry depth or
+/// neither.
+pub const DEPTH_TOL_DIAGONAL: f32 = 1e-3;
+
+pub fn depth_agree(
+    case: &str,
+    expected: &Image,
+    actual: &Image,
+    diagonal: f32,
+) -> Result<(), String> {
+    let (a, b) = match (&expected.depth, &actual.depth) {
+        (None, None) => return Ok(()),
+        (Some(a), Some(b)) if a.len() == b.len() => (a, b),
+        _ => return Err(format!("{case}: one backend returned depth, the other not")),
+    };
+    let tol = DEPTH_TOL_DIAGONAL * diagonal;
+    let hit: Vec<usize> = (0..a.len())
+        .filter(|&p| expected.rgba[4 * p + 3] >= 0.5)
+        .collect();
+    let bad: Vec<usize> = hit
+        .iter()
+        .copied()
+        .filter(|&p| !((a[p] - b[p]).abs() <= tol))
+        .collect();
+    if (bad.len() as f64) <= (1.0 - PIXEL_FRACTION) * hit.len() as f64 {
+        return Ok(());
+    }
+    let w = expected.width as usize;
+    let worst = bad
+        .iter()
+        .copied()
+        .max_by(|&p, &q| (a[p] - b[p]).abs().total_cmp(&(a[q] - b[q]).abs()))
+        .unwrap_or(0);
+    Err(format!(
+        "{case}: depth differs by more than {tol:e} (1e-3 of the bbox diagonal) on {} of {} \
+         pixels with alpha >= 0.5 (allowed 0.1%); worst ({}, {}): reference {} vs {}",
+        bad.len(),
+        hit.len(),
+        worst % w,
+        worst / w,
+        a[worst],
+        b[worst]
+    ))
+}
+
+/// Section 14 render statistics: rays identical; steps, samples evaluated, distance jumps
+/// and occupancy skips each within 0.1% of the reference's total. A tiny frame has totals
+/// under 1000, where 0.1% is less than one: there a count may differ by one, the least a
+/// single flipped step decision (a float position on a cell boundary) changes.
+pub fn stats_agree(
+    case: &str,
+    a: &nerf_asset_core::RenderStats,
+    b: &nerf_asset_core::RenderStats,
+) -> Result<(), String> {
+    if a.rays != b.rays {
+        return Err(format!("{case}: ray counts differ: {a:?} vs {b:?}"));
+    }
+    for (what, x, y) in [
+        ("steps", a.steps, b.steps),
+        (
+            "samples evaluated",
+            a.samples_evaluated,
+            b.samples_evaluated,
+        ),
+        ("distance jumps", a.skipped_distance, b.skipped_distance),
+        ("occupancy skips", a.skipped_occupancy, b.skipped_occupancy),
+    ] {
+        let allowed = (x / 1000).max(1);
+        if x.abs_diff(y) > allowed {
+            return Err(format!(
+                "{case}: render statistics: {what} {x} vs {y} (allowed +-{allowed}, 0.1%); \
+                 reference {a:?} vs {b:?}"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Fraction of pixels the render drew something on (alpha above 1/255): a frame of only
+/// background agrees with any other such frame, so a case that is not about empty space
+/// must show content.
+pub fn content_fraction(img: &Image) -> f64 {
+    let n = img.rgba.len() / 4;
+    let drawn = (0..n)
+        .filter(|&p| img.rgba[4 * p + 3] > 1.0 / 255.0)
+        .count();
+    drawn as f64 / n.max(1) as f64
+}

@@ -23,6 +23,7 @@ macro_rules! conformance {
             spatial_is_the_mlp_of_the_encoding,
             view_matches_the_reference,
             occupancy_matches_the_grid_rule,
+            distance_matches_the_grid_rule,
             density_nodes_follow_order_and_alignment,
             bad_inputs_are_errors,
             empty_asset_renders_background,
@@ -350,6 +351,58 @@ pub fn occupancy_matches_the_grid_rule<B: Backend>(b: &B) {
             &format!("occupancy {order:?} {align:?}"),
             &want,
             &got,
+            |i| format!("{}", pts[i]),
+        ));
+    }
+}
+
+pub fn distance_matches_the_grid_rule<B: Backend>(b: &B) {
+    use nerf_asset_core::grid::{blend_unit, distance_value};
+    for (order, align) in [
+        (GridOrder::C, GridAlign::Node),
+        (GridOrder::F, GridAlign::Cell),
+    ] {
+        let spec = Spec {
+            distance_shape: [7, 5, 4],
+            ..Spec::default()
+        };
+        let conv = Conventions {
+            grid_order: order,
+            grid_align: align,
+            ..Default::default()
+        };
+        let m = Model::new(&assets::build(&spec), &conv).unwrap();
+        let pm = b.prepare(&m).unwrap();
+        let g = GridGeometry {
+            shape: m.distance.shape,
+            order,
+            align,
+            bbox_min: m.bbox_min,
+            bbox_max: m.bbox_max,
+        };
+        let pts = assets::points(13, 600, m.bbox_min, m.bbox_max, 0.1);
+        let got = b.distance(&pm, &pts).unwrap();
+        // SEMANTICS.md section 8: distance_max * (trilinear q / 255)^2, clamped at the box.
+        let want: Vec<f32> = pts
+            .iter()
+            .map(|p| {
+                let cell = g.cell(g.continuous_index(*p));
+                distance_value(
+                    m.distance.max,
+                    blend_unit(&g.corner_qs(&m.distance.data, &cell), cell.frac),
+                )
+            })
+            .collect();
+        assert!(
+            want.iter().any(|&d| d == 0.0) && want.iter().any(|&d| d > 0.0),
+            "the test grid must have both occupied and free space"
+        );
+        check(close(
+            &format!("distance {order:?} {align:?}"),
+            &want,
+            &got,
+            (ENCODE_TOL.0 * m.distance.max.max(1.0), ENCODE_TOL.1 * 2.0),
+            1,
             |i| format!("{}", pts[i]),
         ));
     }

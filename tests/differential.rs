@@ -1,32 +1,57 @@
-//! The CPU-vs-wgpu differential suite: proptest over random small assets (random shapes and
-//! every convention alternative), random points, directions and cameras; every stage compared
+//! The CPU-vs-wgpu differential suite: proptest over random small assets (random shapes in
+//! every shader width bucket and every convention alternative), random point counts, points,
+//! directions, cameras, image sizes, tile sizes and round budgets; every stage (distance
+//! included) and everything a render produces (colour, alpha, depth, statistics) compared
 //! within SEMANTICS.md section 14, failures naming the worst inputs with both outputs.
+//!
+//! Case counts are sized from measured time (debug build, lavapipe, 2 cores; see
+//! [`STAGE_CASES`]); `NERF_ASSET_PROPTEST_CASES` raises them. Failures persist under
+//! tests/proptest-regressions/ (committed), so a failing seed replays first on every run.
 
 use glam::Vec3;
 use nerf_asset_core::grid::GridGeometry;
-use nerf_asset_core::{reference, Backend, Camera, Conventions, GridMode, Model, RenderOptions};
+use nerf_asset_core::{
+    reference, Backend, Camera, Control, Conventions, GridMode, Image, Model, RenderOptions,
+};
 use nerf_asset_cpu::Cpu;
 use nerf_asset_tests::assets::{self, Spec};
-use nerf_asset_tests::compare::{close, identical, pixels_agree, ENCODE_TOL, MLP_TOL};
+use nerf_asset_tests::compare::{
+    close, content_fraction, depth_agree, identical, pixels_agree, stats_agree, ENCODE_TOL, MLP_TOL,
+};
 use nerf_asset_tests::gpu::wgpu_for;
+use nerf_asset_wgpu::render;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::{Config, FileFailurePersistence, TestRunner};
 
-/// Few cases: each builds an asset and runs every stage on lavapipe (2 CPU cores).
-fn cases(n: u32) -> Config {
+/// Stage cases per run (measured: see the module note and the report).
+pub const STAGE_CASES: u32 = 10;
+/// Render cases per run.
+pub const RENDER_CASES: u32 = 6;
+
+/// `n` cases (at least; `NERF_ASSET_PROPTEST_CASES` raises, never lowers), failures persisted
+/// to `tests/proptest-regressions/<file>`. Records the count for `cargo xtask test`'s summary.
+fn cases(test: &str, n: u32, file: &'static str) -> Config {
+    let n = std::env::var("NERF_ASSET_PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse::<u32>().ok())
+        .map_or(n, |v| v.max(n));
+    nerf_asset_tests::gpu::record(&format!("CASES {test} {n}"));
     Config {
-        cases: std::env::var("NERF_ASSET_PROPTEST_CASES")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(n),
-        failure_persistence: None,
+        cases: n,
+        failure_persistence: Some(Box::new(FileFailurePersistence::Direct(file))),
         ..Config::default()
     }
 }
 
 /// Random asset shapes: levels, table sizes (non-powers of two included), features, layer
-/// widths (multiples of 4), view frequencies, grid shapes, boxes.
+/// widths (multiples of 4; one optional wide layer puts the model in each shader width
+/// bucket: 64, 128, 256, 512), view frequencies, grid shapes, boxes.
 fn spec_strategy() -> impl Strategy<Value = Spec> {
+    spec_with_bias(-3.0f32..4.0)
+}
+
+/// [`spec_strategy`] with the density logit bias drawn from `bias`.
+fn spec_with_bias(bias: std::ops::Range<f32>) -> impl Strategy<Value = Spec> {
     (
         (
             any::<u64>(),
@@ -35,7 +60,15 @@ fn spec_strategy() -> impl Strategy<Value = Spec> {
         ),
         prop_oneof![Just(64usize), Just(100), Just(257), Just(1024), Just(3000)],
         2u32..20,
-        proptest::collection::vec(prop_oneof![Just(4usize), Just(8), Just(16)], 0..=2),
+        (
+            proptest::collection::vec(prop_oneof![Just(4usize), Just(8), Just(16)], 0..=2),
+            prop_oneof![
+                Just(None),
+                Just(Some(96usize)),
+                Just(Some(200)),
+                Just(Some(400))
+            ],
+        ),
         prop_oneof![Just(0usize), Just(4), Just(8), Just(12)],
         proptest::collection::vec(prop_oneof![Just(4usize), Just(12), Just(24)], 0..=2),
         prop_oneof![Just(4usize), Just(8)],
@@ -49,14 +82,14 @@ fn spec_strategy() -> impl Strategy<Value = Spec> {
             proptest::array::uniform3(0.3f32..1.5),
             0.5f32..2.0,
         ),
-        (any::<bool>(), -3.0f32..4.0),
+        (any::<bool>(), bias),
     )
         .prop_map(
             |(
                 (seed, features, lmul),
                 table_size,
                 base_res,
-                sh,
+                (mut sh, wide),
                 n_feat,
                 vh,
                 vdep_out,
@@ -64,29 +97,47 @@ fn spec_strategy() -> impl Strategy<Value = Spec> {
                 (ds, ts),
                 (lo, hi, wb),
                 (split, bias),
-            )| Spec {
-                seed,
-                // levels * features must be a multiple of 4.
-                levels: lmul * 4 / features,
-                table_size,
-                features,
-                base_res,
-                spatial_hidden: sh,
-                n_feat,
-                vdep_hidden: vh,
-                vdep_out,
-                freqs,
-                density_shape: ds,
-                distance_shape: ts,
-                bbox_min: lo,
-                bbox_max: hi,
-                warp_bound: wb,
-                split,
-                weight_scale: 1.0,
-                density_bias: bias,
-                density_max: 10.0,
+            )| {
+                if let Some(w) = wide {
+                    sh.insert(0, w);
+                }
+                Spec {
+                    seed,
+                    // levels * features must be a multiple of 4.
+                    levels: lmul * 4 / features,
+                    table_size,
+                    features,
+                    base_res,
+                    spatial_hidden: sh,
+                    n_feat,
+                    vdep_hidden: vh,
+                    vdep_out,
+                    freqs,
+                    density_shape: ds,
+                    distance_shape: ts,
+                    bbox_min: lo,
+                    bbox_max: hi,
+                    warp_bound: wb,
+                    split,
+                    weight_scale: 1.0,
+                    density_bias: bias,
+                    density_max: 10.0,
+                }
             },
         )
+}
+
+/// Point counts around the workgroup size (64) and a few workgroups more.
+fn count_strategy() -> impl Strategy<Value = usize> {
+    prop_oneof![
+        Just(1usize),
+        Just(63),
+        Just(64),
+        Just(65),
+        Just(200),
+        Just(1000),
+        Just(4099)
+    ]
 }
 
 fn conventions_strategy() -> impl Strategy<Value = Conventions> {
@@ -115,40 +166,63 @@ fn fail(e: String) -> TestCaseError {
     TestCaseError::fail(e)
 }
 
-/// Every probe stage, CPU vs wgpu, on one random asset under one convention set.
-fn stages_agree(
-    cpu: &Cpu,
-    gpu: &nerf_asset_wgpu::Wgpu,
+/// Every probe stage, reference `cpu` vs `gpu` (normally wgpu; the skew tests pass a
+/// deliberately wrong backend), on one random asset under one convention set, `n` points.
+/// `tweak` adjusts the second backend's prepared model (the wgpu dispatch cap).
+pub fn stages_agree<A: Backend, B: Backend>(
+    cpu: &A,
+    gpu: &B,
     spec: &Spec,
     conv: &Conventions,
     seed: u64,
+    n: usize,
+    tweak: impl FnOnce(&mut B::Model),
 ) -> Result<(), TestCaseError> {
     let asset = assets::build(spec);
     let m = Model::new(&asset, conv).map_err(|e| fail(format!("model: {e}")))?;
-    let (cm, gm) = (cpu.prepare(&m).unwrap(), gpu.prepare(&m).unwrap());
+    let (cm, mut gm) = (cpu.prepare(&m).unwrap(), gpu.prepare(&m).unwrap());
+    tweak(&mut gm);
     let ctx = format!(
-        "spec {spec:?}\nconventions {}",
+        "spec {spec:?}\nconventions {}\npoints {n} seed {seed}",
         serde_json::to_string(conv).unwrap()
     );
-    let pts = assets::points(seed, 200, m.bbox_min, m.bbox_max, 0.15);
-    let show = |i: usize| format!("point {}", pts[i]);
+    let pts = assets::points(seed, n, m.bbox_min, m.bbox_max, 0.15);
+    stages_agree_on(cpu, gpu, &cm, &gm, &m, &pts, seed, m.density.shape, &ctx)
+}
 
-    let safe: Vec<Vec3> = pts.iter().copied().filter(|p| hash_safe(&m, *p)).collect();
+/// [`stages_agree`] on prepared models and given points, density nodes probed on a grid of
+/// `density_shape` (the full-size test samples its own points and a smaller grid).
+#[allow(clippy::too_many_arguments)]
+pub fn stages_agree_on<A: Backend, B: Backend>(
+    cpu: &A,
+    gpu: &B,
+    cm: &A::Model,
+    gm: &B::Model,
+    m: &Model,
+    pts: &[Vec3],
+    seed: u64,
+    density_shape: [usize; 3],
+    ctx: &str,
+) -> Result<(), TestCaseError> {
+    let show = |i: usize| format!("point {}", pts[i]);
+    let conv = &m.conventions;
+
+    let safe: Vec<Vec3> = pts.iter().copied().filter(|p| hash_safe(m, *p)).collect();
     for level in 0..m.levels {
-        let a = cpu.hash_indices(&cm, &safe, level).unwrap();
-        let b = gpu.hash_indices(&gm, &safe, level).unwrap();
+        let a = cpu.hash_indices(cm, &safe, level).unwrap();
+        let b = gpu.hash_indices(gm, &safe, level).unwrap();
         identical(&format!("hash indices level {level}"), &a, &b, |i| {
             format!("point {}", safe[i])
         })
         .map_err(|e| fail(format!("{e}{ctx}")))?;
     }
-    let a = cpu.encode(&cm, &pts).unwrap();
-    let b = gpu.encode(&gm, &pts).unwrap();
+    let a = cpu.encode(cm, pts).unwrap();
+    let b = gpu.encode(gm, pts).unwrap();
     close("encode", &a, &b, ENCODE_TOL, m.encoded_len(), show)
         .map_err(|e| fail(format!("{e}{ctx}")))?;
 
-    let a = cpu.spatial(&cm, &pts).unwrap();
-    let b = gpu.spatial(&gm, &pts).unwrap();
+    let a = cpu.spatial(cm, pts).unwrap();
+    let b = gpu.spatial(gm, pts).unwrap();
     close("spatial", &a, &b, MLP_TOL, m.spatial_outputs(), show)
         .map_err(|e| fail(format!("{e}{ctx}")))?;
 
@@ -158,8 +232,8 @@ fn stages_agree(
         .flat_map(|s| s[4..].to_vec())
         .collect();
     let dirs = assets::directions(seed ^ 0x5eed, pts.len());
-    let va = cpu.view(&cm, &feats, &dirs).unwrap();
-    let vb = gpu.view(&gm, &feats, &dirs).unwrap();
+    let va = cpu.view(cm, &feats, &dirs).unwrap();
+    let vb = gpu.view(gm, &feats, &dirs).unwrap();
     close("view", &va, &vb, MLP_TOL, m.vdep_outputs(), |i| {
         format!(
             "features {:?} dir {}",
@@ -181,15 +255,45 @@ fn stages_agree(
         .copied()
         .filter(|p| !near_integer(g.continuous_index(*p)))
         .collect();
-    let a = cpu.occupancy(&cm, &occ_pts).unwrap();
-    let b = gpu.occupancy(&gm, &occ_pts).unwrap();
+    let a = cpu.occupancy(cm, &occ_pts).unwrap();
+    let b = gpu.occupancy(gm, &occ_pts).unwrap();
     identical("occupancy", &a, &b, |i| format!("point {}", occ_pts[i]))
         .map_err(|e| fail(format!("{e}{ctx}")))?;
 
-    // Density nodes and the baked u8 grid: identical except 1 LSB on <= 0.1% of nodes.
-    let shape = spec.density_shape;
-    let a = cpu.density_nodes(&cm, shape).unwrap();
-    let b = gpu.density_nodes(&gm, shape).unwrap();
+    // The distance value is a trilinear blend (continuous in the point, clamped at the box),
+    // so float points agree like encoded features do, relative to the grid's maximum.
+    let a = cpu.distance(cm, pts).unwrap();
+    let b = gpu.distance(gm, pts).unwrap();
+    close("distance", &a, &b, distance_tol(m), 1, show).map_err(|e| fail(format!("{e}{ctx}")))?;
+
+    density_agrees(cpu, gpu, cm, gm, m, density_shape, ctx)
+}
+
+/// Tolerance of the distance probe: section 14's encoded-feature bound scaled by
+/// `distance_max` (the blend of `q / 255` is what is encoded; the square only rescales).
+pub fn distance_tol(m: &Model) -> (f32, f32) {
+    (ENCODE_TOL.0 * m.distance.max.max(1.0), ENCODE_TOL.1 * 2.0)
+}
+
+/// Density nodes within the MLP tolerance and the baked u8 grid identical (section 14).
+pub fn density_agrees<A: Backend, B: Backend>(
+    cpu: &A,
+    gpu: &B,
+    cm: &A::Model,
+    gm: &B::Model,
+    m: &Model,
+    shape: [usize; 3],
+    ctx: &str,
+) -> Result<(), TestCaseError> {
+    let g = GridGeometry {
+        shape,
+        order: m.conventions.grid_order,
+        align: m.conventions.grid_align,
+        bbox_min: m.bbox_min,
+        bbox_max: m.bbox_max,
+    };
+    let a = cpu.density_nodes(cm, shape).unwrap();
+    let b = gpu.density_nodes(gm, shape).unwrap();
     close("density nodes", &a, &b, MLP_TOL, 1, |i| {
         format!("node {:?}", g.unflatten(i))
     })
@@ -199,12 +303,9 @@ fn stages_agree(
     let off: Vec<usize> = (0..qa.data.len())
         .filter(|&i| qa.data[i] != qb.data[i])
         .collect();
-    let worse = off.iter().any(|&i| qa.data[i].abs_diff(qb.data[i]) > 1);
-    // 0.1% of a tiny grid is less than one node: allow one node when the grid is small.
-    let allowed = (qa.data.len() / 1000).max(1);
-    if worse || off.len() > allowed {
+    if !off.is_empty() {
         return Err(fail(format!(
-            "baked density: {} of {} nodes differ (allowed {allowed}, at most 1 LSB); first: {:?}\n{ctx}",
+            "baked density: {} of {} nodes differ (section 14: identical); first (node, q, q, s0, s0): {:?}\n{ctx}",
             off.len(),
             qa.data.len(),
             off.iter().take(5).map(|&i| (g.unflatten(i), qa.data[i], qb.data[i], a[i], b[i])).collect::<Vec<_>>()
@@ -219,11 +320,30 @@ fn stages_agree_on_random_assets_and_conventions() {
         return;
     };
     let cpu = Cpu::new();
-    let mut runner = TestRunner::new(cases(10));
+    let mut runner = TestRunner::new(cases(
+        "differential::stages",
+        STAGE_CASES,
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/proptest-regressions/differential-stages.txt"
+        ),
+    ));
     runner
         .run(
-            &(spec_strategy(), conventions_strategy(), any::<u64>()),
-            |(spec, conv, seed)| stages_agree(&cpu, &gpu, &spec, &conv, seed),
+            &(
+                spec_strategy(),
+                conventions_strategy(),
+                any::<u64>(),
+                count_strategy(),
+                dispatch_cap(),
+            ),
+            |(spec, conv, seed, n, cap)| {
+                stages_agree(&cpu, &gpu, &spec, &conv, seed, n, |gm| {
+                    if let Some(c) = cap {
+                        gm.set_max_workgroups_per_dimension(c)
+                    }
+                })
+            },
         )
         .unwrap_or_else(|e| panic!("{e}"));
 }
@@ -240,9 +360,29 @@ fn stages_agree_on_default_shapes_every_convention_axis() {
         table_size: 1 << 14,
         ..Spec::default()
     };
+    for (i, conv) in convention_alternatives().iter().enumerate() {
+        stages_agree(
+            &cpu,
+            &gpu,
+            &Spec {
+                seed: i as u64,
+                ..spec.clone()
+            },
+            conv,
+            77 + i as u64,
+            200,
+            |_| {},
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+/// The default conventions, then each alternative of every axis once.
+pub fn convention_alternatives() -> Vec<Conventions> {
     use nerf_asset_core::*;
     let base = Conventions::default();
-    let alts = [
+    vec![
+        base,
         Conventions {
             bbox_order: BboxOrder::Xzy,
             ..base
@@ -273,50 +413,90 @@ fn stages_agree_on_default_shapes_every_convention_axis() {
             grid_align: GridAlign::Cell,
             ..base
         },
-        base,
-    ];
-    for (i, conv) in alts.iter().enumerate() {
-        stages_agree(
-            &cpu,
-            &gpu,
-            &Spec {
-                seed: i as u64,
-                ..spec.clone()
-            },
-            conv,
-            77 + i as u64,
-        )
-        .unwrap_or_else(|e| panic!("{e}"));
-    }
+        Conventions {
+            color_mode: ColorMode::LogitSum,
+            ..base
+        },
+        Conventions {
+            color_mode: ColorMode::Deferred,
+            ..base
+        },
+    ]
 }
 
-/// Renders one random camera on both backends.
-fn render_agrees(
-    cpu: &Cpu,
-    gpu: &nerf_asset_wgpu::Wgpu,
-    asset: &nerf_asset_core::Asset,
-    conv: &Conventions,
-    cam: &Camera,
-    o: &RenderOptions,
-    case: &str,
+/// Workgroups per dispatch dimension for the wgpu side: the device's 65535 (no cap) or a
+/// cap of a few, so that a few hundred points or pixels take a 2-D grid of workgroups (the
+/// split a 4M-item launch would take) and the index arithmetic across rows is compared.
+fn dispatch_cap() -> impl Strategy<Value = Option<u32>> {
+    prop_oneof![Just(None), Just(Some(1u32)), Just(Some(2)), Just(Some(3))]
+}
+
+/// What two renders of one frame are compared on.
+pub struct RenderCase<'a> {
+    pub asset: &'a nerf_asset_core::Asset,
+    pub conv: &'a Conventions,
+    pub cam: &'a Camera,
+    pub o: &'a RenderOptions,
+    pub name: &'a str,
+    /// Smallest fraction of drawn pixels (alpha > 1/255) the reference must show; 0 only for
+    /// cases about empty space, which must then draw nothing.
+    pub min_content: f64,
+}
+
+/// Section 14 for everything a render produces: colour and alpha, depth, statistics; and
+/// the content rule. `render_b` renders on the second backend (lets the caller pick the tile
+/// size and round budget).
+pub fn render_agrees_with<A: Backend, B: Backend>(
+    cpu: &A,
+    gpu: &B,
+    c: &RenderCase,
+    render_b: impl FnOnce(&B, &mut B::Model) -> Image,
 ) -> Result<(), TestCaseError> {
-    let m = Model::new(asset, conv).map_err(|e| fail(format!("model: {e}")))?;
-    let (cm, gm) = (cpu.prepare(&m).unwrap(), gpu.prepare(&m).unwrap());
-    let a = cpu.render(&cm, cam, o).unwrap();
-    let b = gpu.render(&gm, cam, o).unwrap();
-    pixels_agree(case, &a, &b).map_err(|e| {
-        fail(format!(
-            "{e}\nconventions {}\noptions {o:?}\ncamera {cam:?}",
-            serde_json::to_string(conv).unwrap()
-        ))
-    })?;
-    if a.stats.rays != b.stats.rays {
+    let m = Model::new(c.asset, c.conv).map_err(|e| fail(format!("model: {e}")))?;
+    let (cm, mut gm) = (cpu.prepare(&m).unwrap(), gpu.prepare(&m).unwrap());
+    let a = cpu.render(&cm, c.cam, c.o).unwrap();
+    let b = render_b(gpu, &mut gm);
+    let ctx = || {
+        format!(
+            "\nconventions {}\noptions {:?}\ncamera {:?}",
+            serde_json::to_string(c.conv).unwrap(),
+            c.o,
+            c.cam
+        )
+    };
+    let content = content_fraction(&a);
+    if c.min_content > 0.0 && content < c.min_content {
         return Err(fail(format!(
-            "{case}: ray counts differ: {:?} vs {:?}",
-            a.stats, b.stats
+            "{}: the reference drew {:.1}% of the pixels (need {:.1}%): a frame of background agrees with anything{}",
+            c.name,
+            content * 100.0,
+            c.min_content * 100.0,
+            ctx()
         )));
     }
+    if c.min_content == 0.0 && (content > 0.0 || content_fraction(&b) > 0.0) {
+        return Err(fail(format!(
+            "{}: an empty-space case drew {:.1}% / {:.1}% of the pixels{}",
+            c.name,
+            content * 100.0,
+            content_fraction(&b) * 100.0,
+            ctx()
+        )));
+    }
+    pixels_agree(c.name, &a, &b).map_err(|e| fail(format!("{e}{}", ctx())))?;
+    let diagonal = (m.bbox_max - m.bbox_min).length();
+    depth_agree(c.name, &a, &b, diagonal).map_err(|e| fail(format!("{e}{}", ctx())))?;
+    stats_agree(c.name, &a.stats, &b.stats).map_err(|e| fail(format!("{e}{}", ctx())))?;
     Ok(())
+}
+
+/// [`render_agrees_with`] with the second backend's own `render`.
+pub fn render_agrees<A: Backend, B: Backend>(
+    cpu: &A,
+    gpu: &B,
+    c: &RenderCase,
+) -> Result<(), TestCaseError> {
+    render_agrees_with(cpu, gpu, c, |g, gm| g.render(gm, c.cam, c.o).unwrap())
 }
 
 fn camera_strategy() -> impl Strategy<Value = (f32, f32, f32, f32, u32, u32)> {
@@ -325,8 +505,8 @@ fn camera_strategy() -> impl Strategy<Value = (f32, f32, f32, f32, u32, u32)> {
         -80.0f32..80.0,
         0.0f32..360.0,
         30.0f32..70.0,
-        6u32..20,
-        6u32..16,
+        prop_oneof![6u32..20, Just(64), Just(65), 90u32..130],
+        prop_oneof![6u32..16, Just(1), 40u32..70],
     )
 }
 
@@ -336,24 +516,45 @@ fn renders_agree_on_random_assets_cameras_and_options() {
         return;
     };
     let cpu = Cpu::new();
-    let mut runner = TestRunner::new(cases(6));
+    let mut runner = TestRunner::new(cases(
+        "differential::render",
+        RENDER_CASES,
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/proptest-regressions/differential-render.txt"
+        ),
+    ));
     let opts = (
-        prop_oneof![Just(1u32), Just(4)],
+        prop_oneof![Just(1u32), Just(4), Just(9)],
         any::<bool>(),
         any::<bool>(),
         any::<bool>(),
         -1.0f32..1.0,
         prop_oneof![Just(6500.0f32), Just(3000.0), Just(9000.0)],
     );
+    // Wavefront split: tile sizes that cut the frame into many launches, and round budgets
+    // that leave rays unfinished between dispatches (neither may change a result).
+    let wave = (
+        prop_oneof![Just(None), Just(Some(37usize)), Just(Some(1000))],
+        prop_oneof![Just(None), Just(Some(1u32)), Just(Some(7))],
+        dispatch_cap(),
+    );
     runner
         .run(
             &(
-                spec_strategy(),
+                spec_with_bias(0.5f32..4.0),
                 conventions_strategy(),
                 camera_strategy(),
                 opts,
+                wave,
             ),
-            |(spec, conv, (dist, elev, azim, fov, w, h), (spp, ds, os, depth, exposure, temp))| {
+            |(
+                spec,
+                conv,
+                (dist, elev, azim, fov, w, h),
+                (spp, ds, os, depth, exposure, temp),
+                (tile, budget, cap),
+            )| {
                 let asset = assets::build(&spec);
                 let orbit = nerf_asset_core::OrbitParams {
                     dist,
@@ -371,11 +572,31 @@ fn renders_agree_on_random_assets_cameras_and_options() {
                 o.exposure = exposure;
                 o.color_temperature = temp;
                 o.background = [0.1, 0.6, 0.3];
-                render_agrees(&cpu, &gpu, &asset, &conv, &cam, &o, "differential-render")
+                let case = RenderCase {
+                    asset: &asset,
+                    conv: &conv,
+                    cam: &cam,
+                    o: &o,
+                    name: "differential-render",
+                    min_content: MIN_CONTENT,
+                };
+                render_agrees_with(&cpu, &gpu, &case, |_, gm| {
+                    if let Some(c) = cap {
+                        gm.set_max_workgroups_per_dimension(c);
+                    }
+                    let budget = budget.unwrap_or_else(|| render::round_budget(gm));
+                    let tile = tile.unwrap_or(usize::MAX);
+                    render::render_with(gm, &cam, &o, &Control::NONE, budget, tile)
+                        .map(|(img, _)| img)
+                        .unwrap_or_else(|e| panic!("wgpu render: {e}"))
+                })
             },
         )
         .unwrap_or_else(|e| panic!("{e}"));
 }
+
+/// Smallest drawn fraction a random render case must show.
+pub const MIN_CONTENT: f64 = 0.02;
 
 #[test]
 fn solid_sphere_renders_agree_in_every_colour_mode() {
@@ -383,12 +604,7 @@ fn solid_sphere_renders_agree_in_every_colour_mode() {
         return;
     };
     let cpu = Cpu::new();
-    let raw = assets::sphere();
-    let m = Model::new(&raw, &Conventions::default()).unwrap();
-    let s0 = cpu
-        .density_nodes(&cpu.prepare(&m).unwrap(), [32, 32, 32])
-        .unwrap();
-    let asset = assets::with_baked_grids(&raw, &s0, [32, 32, 32], [12, 12, 12]);
+    let asset = sphere_asset(&cpu);
     let cam = Camera::look_at(Vec3::new(1.8, -1.2, 0.9), Vec3::ZERO, 45.0, 40, 30);
     for cm in [
         nerf_asset_core::ColorMode::Additive,
@@ -407,13 +623,66 @@ fn solid_sphere_renders_agree_in_every_colour_mode() {
             render_agrees(
                 &cpu,
                 &gpu,
-                &a,
-                &conv,
-                &cam,
-                &o,
-                &format!("sphere-{cm:?}-split{split}"),
+                &RenderCase {
+                    asset: &a,
+                    conv: &conv,
+                    cam: &cam,
+                    o: &o,
+                    name: &format!("sphere-{cm:?}-split{split}"),
+                    min_content: 0.2,
+                },
             )
             .unwrap_or_else(|e| panic!("{e}"));
         }
+    }
+}
+
+/// The analytic sphere with density and distance grids baked from its own network.
+pub fn sphere_asset(cpu: &Cpu) -> nerf_asset_core::Asset {
+    let raw = assets::sphere();
+    let m = Model::new(&raw, &Conventions::default()).unwrap();
+    let s0 = cpu
+        .density_nodes(&cpu.prepare(&m).unwrap(), [32, 32, 32])
+        .unwrap();
+    assets::with_baked_grids(&raw, &s0, [32, 32, 32], [12, 12, 12])
+}
+
+#[test]
+fn empty_space_renders_agree_and_draw_nothing() {
+    // A case about empty space: the camera looks away from the sphere (every ray misses the
+    // box), and a sphere whose density grid is all zero (every step skipped by occupancy).
+    let Some(gpu) = wgpu_for("differential::empty") else {
+        return;
+    };
+    let cpu = Cpu::new();
+    let asset = sphere_asset(&cpu);
+    let away = Camera::look_at(
+        Vec3::new(3.0, 0.0, 0.0),
+        Vec3::new(6.0, 1.0, 0.0),
+        45.0,
+        24,
+        18,
+    );
+    let mut empty = asset.clone();
+    empty.density.data.iter_mut().for_each(|q| *q = 0);
+    let at = Camera::look_at(Vec3::new(1.8, -1.2, 0.9), Vec3::ZERO, 45.0, 24, 18);
+    let conv = Conventions::default();
+    for (name, a, cam) in [("away", &asset, &away), ("zero-grid", &empty, &at)] {
+        let mut o = RenderOptions::from_asset(a);
+        o.depth = true;
+        o.distance_skip = false;
+        render_agrees(
+            &cpu,
+            &gpu,
+            &RenderCase {
+                asset: a,
+                conv: &conv,
+                cam,
+                o: &o,
+                name,
+                min_content: 0.0,
+            },
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
     }
 }

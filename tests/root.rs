@@ -3,6 +3,8 @@
 #[macro_use]
 mod conformance;
 mod differential;
+mod fullsize;
+mod skew;
 
 mod cpu {
     conformance!(|_name: &str| Some(nerf_asset_cpu::Cpu::new()));

@@ -14,6 +14,7 @@ mod compare;
 mod fuzz;
 mod gen_fixtures;
 mod test;
+mod test_log;
 mod tidy;
 
 use std::path::PathBuf;

@@ -70,7 +70,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         "xtask test: glTF-Validator: {}",
         match &validator {
             Ok(p) => format!("{}", p.display()),
-            Err(why) => format!("not available ({why}); its tests will skip"),
+            Err(why) if std::env::var("NERF_ASSET_REQUIRE_VALIDATOR").is_ok_and(|v| v == "1") =>
+                format!("not available ({why}); NERF_ASSET_REQUIRE_VALIDATOR=1, so its tests fail"),
+            Err(why) => format!("not available ({why}); its tests will skip (counted below)"),
         }
     );
 
@@ -87,25 +89,45 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     });
 
     println!("xtask test: cargo test --workspace");
+    let log = crate::test_log::TestLog::create(&root)?;
     let mut cmd = Command::new(cargo());
     cmd.current_dir(&root)
         .args(["test", "--workspace"])
-        .args(&args.cargo_args);
+        .args(&args.cargo_args)
+        .env("NERF_ASSET_TEST_LOG", log.path());
     if let Ok(v) = &validator {
         cmd.env("NERF_ASSET_GLTF_VALIDATOR", v);
     }
+    let t = Instant::now();
     let (tests_ok, totals) = run_tests(cmd)?;
+    let seen = log.read()?;
+    for line in &seen.skipped {
+        println!("xtask test: {line}");
+    }
+    let skips_fail = seen.failing_skips();
     steps.push(Step {
         name: "cargo test",
-        ok: tests_ok,
+        ok: tests_ok && skips_fail.is_none(),
         note: format!(
-            "{} passed, {} failed, {} ignored in {} test binaries",
-            totals.passed, totals.failed, totals.ignored, totals.binaries
+            "{} passed, {} failed, {} ignored, {} skipped in {} test binaries in {:.0} s{}",
+            totals.passed,
+            totals.failed,
+            totals.ignored,
+            seen.skipped.len(),
+            totals.binaries,
+            t.elapsed().as_secs_f64(),
+            skips_fail.map_or(String::new(), |why| format!("; {why}"))
         ),
+    });
+    steps.push(Step {
+        name: "cases",
+        ok: true,
+        note: seen.cases_summary(),
     });
 
     // The differential report over the committed fixtures, on the binary the tests used.
     println!("xtask test: cargo xtask compare");
+    let t = Instant::now();
     let step = match crate::compare::tested_cli()
         .and_then(|bin| crate::compare::compare(&bin, &crate::compare::Args::default()))
     {
@@ -135,7 +157,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             note: format!("{e:#}"),
         },
     };
-    steps.push(step);
+    steps.push(Step {
+        note: format!("{} ({:.0} s)", step.note, t.elapsed().as_secs_f64()),
+        ..step
+    });
 
     let failed = steps.iter().filter(|s| !s.ok).count();
     println!();
@@ -245,8 +270,19 @@ fn ensure_gltf_validator(root: &Path) -> std::result::Result<std::path::PathBuf,
     if !script.exists() {
         return Err("tools/gltf-validate.mjs is missing".into());
     }
+    if !(have("node") && have("npm")) && is_root() && have("apt-get") {
+        println!("xtask test: installing nodejs and npm with apt-get (for glTF-Validator)");
+        let _ = Command::new("sh")
+            .args([
+                "-c",
+                "apt-get update && apt-get install -y --no-install-recommends nodejs npm",
+            ])
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .stdin(Stdio::null())
+            .status();
+    }
     if !have("node") {
-        return Err("node is missing (apt-get install nodejs npm)".into());
+        return Err("node is missing (apt-get install nodejs npm, as root)".into());
     }
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(std::path::PathBuf::from)

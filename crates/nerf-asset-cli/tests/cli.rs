@@ -864,9 +864,12 @@ fn compare_cpu_with_itself_passes_and_writes_the_report() {
         "spatial",
         "view",
         "occupancy",
+        "distance",
         "density_nodes",
         "baked_density",
         "render",
+        "render_depth",
+        "render_stats",
     ] {
         assert!(out.stdout.contains(stage), "{stage}: {}", out.stdout);
     }
@@ -875,7 +878,7 @@ fn compare_cpu_with_itself_passes_and_writes_the_report() {
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
             .unwrap();
     let rows = report["results"].as_array().unwrap();
-    assert_eq!(rows.len(), 8);
+    assert_eq!(rows.len(), 11);
     // The same backend on both sides agrees exactly.
     assert!(rows
         .iter()

@@ -86,8 +86,22 @@ fn assert_one_error_line(out: &Out, needle: &str) {
     assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
 }
 
+/// How many adapters `nerf-asset adapters --json` lists (the test's own judgement of "no GPU").
+fn adapter_count() -> usize {
+    let out = run(&["adapters".into(), "--json".into()], &[]);
+    assert_eq!(out.code, 0, "adapters --json failed: {}", out.stderr);
+    let v: serde_json::Value = serde_json::from_str(&out.stdout)
+        .unwrap_or_else(|e| panic!("adapters --json is not JSON ({e}): {}", out.stdout));
+    v["adapters"]
+        .as_array()
+        .unwrap_or_else(|| panic!("adapters --json has no adapters array: {}", out.stdout))
+        .len()
+}
+
 /// The first word of the wgpu adapter's name (for `NERF_ASSET_ADAPTER`), or `None` after a
-/// loud skip line when no adapter exists.
+/// loud skip line when no adapter exists. A failed wgpu render is a failure unless
+/// `adapters --json` lists no adapter (then a skip, itself a failure under
+/// `NERF_ASSET_REQUIRE_GPU=1`).
 fn wgpu_adapter(test: &str) -> Option<String> {
     let dir = tempfile::tempdir().unwrap();
     let out = run(
@@ -95,16 +109,25 @@ fn wgpu_adapter(test: &str) -> Option<String> {
         &[],
     );
     if out.code != 0 {
-        if std::env::var("NERF_ASSET_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+        let adapters = adapter_count();
+        if adapters > 0 {
             panic!(
-                "NERF_ASSET_REQUIRE_GPU=1 but wgpu cannot render: {}",
+                "{test}: `render --backend wgpu` failed although `adapters --json` lists {adapters} adapter(s): {}",
                 out.stderr
             );
         }
-        eprintln!(
-            "SKIPPED {test}: NO GPU ADAPTER ({}); set NERF_ASSET_REQUIRE_GPU=1 to make this a failure",
+        if std::env::var("NERF_ASSET_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+            panic!(
+                "NERF_ASSET_REQUIRE_GPU=1 but wgpu has no adapter: {}",
+                out.stderr
+            );
+        }
+        let line = format!(
+            "SKIPPED gpu {test}: NO GPU ADAPTER ({}); set NERF_ASSET_REQUIRE_GPU=1 to make this a failure",
             out.stderr.trim()
         );
+        eprintln!("{line}");
+        record(&line);
         return None;
     }
     let name = out
@@ -115,6 +138,20 @@ fn wgpu_adapter(test: &str) -> Option<String> {
         .expect("the summary names the adapter")
         .to_string();
     Some(name)
+}
+
+/// Appends `line` to `$NERF_ASSET_TEST_LOG` (set by `cargo xtask test`, which counts skips).
+fn record(line: &str) {
+    use std::io::Write;
+    if let Some(path) = std::env::var_os("NERF_ASSET_TEST_LOG") {
+        if let Ok(mut f) = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+        {
+            let _ = f.write_all(format!("{line}\n").as_bytes());
+        }
+    }
 }
 
 #[test]

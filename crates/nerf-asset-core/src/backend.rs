@@ -75,6 +75,10 @@ pub trait Backend: Send + Sync {
     /// SEMANTICS.md section 8 occupancy of each point (largest q of its 8 nodes >= q_tau).
     fn occupancy(&self, m: &Self::Model, pts: &[Vec3]) -> Result<Vec<bool>, BackendError>;
 
+    /// SEMANTICS.md section 8 distance value at each point (`distance_max * s^2`, `s` the
+    /// trilinear sample of the distance grid's `q / 255`): what the marcher's distance skip reads.
+    fn distance(&self, m: &Self::Model, pts: &[Vec3]) -> Result<Vec<f32>, BackendError>;
+
     /// Everything SEMANTICS.md sections 5-7 define per point: raw spatial output, sigma,
     /// diffuse, activated features and, when `dirs` is given (one per point, normalized
     /// inside), the raw vdep output and the per-sample colour. `model` is the core model

@@ -172,6 +172,10 @@ impl Backend for Cpu {
         self.install(|| stages::occupancy(m, pts))
     }
 
+    fn distance(&self, m: &CpuModel, pts: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+        self.install(|| stages::distance(m, pts))
+    }
+
     /// One fused parallel pass per chunk (every stage, so nothing runs serially after the
     /// MLPs), applying core's reference functions per lane: the same values as the
     /// provided composition. `model` is ignored (the prepared model holds it).

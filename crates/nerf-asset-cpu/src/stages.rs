@@ -2,7 +2,7 @@
 //! full per-point `query`, parallel over chunks of points with per-thread scratch.
 
 use glam::Vec3;
-use nerf_asset_core::grid::occupied;
+use nerf_asset_core::grid::{blend_unit, distance_value, occupied};
 use nerf_asset_core::query::check_query_lengths;
 use nerf_asset_core::reference::{
     activate_feature, density_from_raw, encode_direction, level_coords, sample_color, sigmoid, warp,
@@ -272,6 +272,23 @@ pub(crate) fn occupancy(m: &CpuModel, pts: &[Vec3]) -> Result<Vec<bool>, Backend
     Ok(pts
         .par_iter()
         .map(|p| occupied(g.max_q(data, &g.cell(g.continuous_index(*p))), q_tau))
+        .collect())
+}
+
+/// The renderer's distance lookup (render.rs, distance skip) at each point.
+pub(crate) fn distance(m: &CpuModel, pts: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+    check_points(pts, "point")?;
+    let g = &m.distance;
+    let grid = &m.core.distance;
+    Ok(pts
+        .par_iter()
+        .map(|p| {
+            let cell = g.cell(g.continuous_index(*p));
+            distance_value(
+                grid.max,
+                blend_unit(&g.corner_qs(&grid.data, &cell), cell.frac),
+            )
+        })
         .collect())
 }
 

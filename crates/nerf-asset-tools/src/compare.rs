@@ -1,6 +1,6 @@
 //! Stage-by-stage comparison of two backends over a set of assets (`cargo xtask compare`):
-//! hash indices, encoding, spatial and vdep MLPs, occupancy, density nodes / baked grid and
-//! rendered pixels, each with max / mean / p99.9 error against the SEMANTICS.md section 14
+//! hash indices, encoding, spatial and vdep MLPs, occupancy, distance, density nodes / baked
+//! grid and the render (pixels with alpha, depth, statistics), each with max / mean / p99.9 error against the SEMANTICS.md section 14
 //! tolerance; a text table, a JSON report and actual/difference heatmap PNGs per fixture.
 //!
 //! Backend A is the reference (normally the CPU). Generic over [`Backend`], so any pair works;
@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use glam::Vec3;
 use nerf_asset::Backend;
 use nerf_asset_core::{
-    reference, resolve_orbit, Asset, Camera, CameraRequest, Conventions, GridMode, Model,
-    RenderOptions,
+    reference, resolve_orbit, Asset, Camera, CameraRequest, Conventions, GridMode, Image, Model,
+    RenderOptions, RenderStats,
 };
 use serde::Serialize;
 
@@ -32,6 +32,9 @@ pub struct CompareOptions {
     pub seed: u64,
     /// Where heatmaps and `report.json` go (`None`: nothing written).
     pub out: Option<PathBuf>,
+    /// Probe the density nodes (and their bake) on a grid of this shape instead of the
+    /// asset's own (a full-size 512^3 grid is 134M network evaluations).
+    pub density_shape: Option<[usize; 3]>,
 }
 
 impl Default for CompareOptions {
@@ -42,6 +45,7 @@ impl Default for CompareOptions {
             height: 36,
             seed: 1,
             out: None,
+            density_shape: None,
         }
     }
 }
@@ -276,10 +280,26 @@ pub fn compare_asset<A: Backend, B: Backend>(
     let (va, vb) = (a.view(&ma, &feats, &dirs)?, b.view(&mb, &feats, &dirs)?);
     out.push(float_row(fixture, "view", &va, &vb, 1e-4, 1e-4));
 
-    let (oa, ob) = (a.occupancy(&ma, &pts)?, b.occupancy(&mb, &pts)?);
+    // SEMANTICS.md 14 pins occupancy only on identical grid coordinates: points whose
+    // continuous density-grid index lies within 1e-4 of a node plane may land on either
+    // side (division and FMA differ); every other point must agree exactly.
+    let geom = nerf_asset_core::GridGeometry {
+        shape: m.density.shape,
+        order: conventions.grid_order,
+        align: conventions.grid_align,
+        bbox_min: m.bbox_min,
+        bbox_max: m.bbox_max,
+    };
+    let occ_pts: Vec<Vec3> = pts
+        .iter()
+        .copied()
+        .filter(|p| {
+            let g = geom.continuous_index(*p);
+            g.to_array().iter().all(|v| (v - v.round()).abs() >= 1e-4)
+        })
+        .collect();
+    let (oa, ob) = (a.occupancy(&ma, &occ_pts)?, b.occupancy(&mb, &occ_pts)?);
     let bad = oa.iter().zip(&ob).filter(|(x, y)| x != y).count();
-    // Float points may land on either side of a node plane (SEMANTICS.md 14 pins identity only
-    // on identical grid coordinates): allow 0.1% here.
     out.push(row(
         fixture,
         "occupancy",
@@ -287,12 +307,18 @@ pub fn compare_asset<A: Backend, B: Backend>(
             .zip(&ob)
             .map(|(x, y)| (x != y) as u8 as f64)
             .collect(),
-        "<= 0.1% differ".into(),
-        bad * 1000 <= oa.len(),
+        "identical".into(),
+        bad == 0 && oa.len() == ob.len(),
         format!("{bad} of {} differ", oa.len()),
     ));
 
-    let shape = asset.density.shape;
+    // The distance skip's input: continuous in the point (trilinear), so float points agree
+    // like the encoding does, scaled by the grid's distance_max.
+    let (ga, gb) = (a.distance(&ma, &pts)?, b.distance(&mb, &pts)?);
+    let dmax = m.distance.max.max(f32::MIN_POSITIVE);
+    out.push(float_row(fixture, "distance", &ga, &gb, 1e-5 * dmax, 1e-5));
+
+    let shape = o.density_shape.unwrap_or(asset.density.shape);
     let (da, db) = (a.density_nodes(&ma, shape)?, b.density_nodes(&mb, shape)?);
     out.push(float_row(fixture, "density_nodes", &da, &db, 1e-4, 1e-4));
     // The bake's own quantization (each backend relative to its own maximum), as
@@ -338,7 +364,8 @@ pub fn compare_asset<A: Backend, B: Backend>(
         },
     );
     let cam = Camera::orbit(&params, o.width, o.height);
-    let ro = RenderOptions::from_asset(asset);
+    let mut ro = RenderOptions::from_asset(asset);
+    ro.depth = true;
     let (ia, ib) = (a.render(&ma, &cam, &ro)?, b.render(&mb, &cam, &ro)?);
     let n = ia.rgba.len() / 4;
     let per_pixel: Vec<f64> = (0..n)
@@ -395,7 +422,89 @@ pub fn compare_asset<A: Backend, B: Backend>(
     );
     r.mean = mean_all;
     out.push(r);
+    out.push(depth_row(
+        fixture,
+        &ia,
+        &ib,
+        (m.bbox_max - m.bbox_min).length(),
+    ));
+    out.push(stats_row(fixture, &ia.stats, &ib.stats));
     Ok((out, files))
+}
+
+/// SEMANTICS.md 14 depth: where A's alpha is at least 0.5, `|diff| <= 1e-3` of the bbox
+/// diagonal on at least 99.9% of those pixels.
+fn depth_row(fixture: &str, ia: &Image, ib: &Image, diagonal: f32) -> StageResult {
+    let tol = 1e-3 * diagonal;
+    let (Some(da), Some(db)) = (&ia.depth, &ib.depth) else {
+        return row(
+            fixture,
+            "render_depth",
+            vec![],
+            format!("{tol:.2e} on 99.9%"),
+            false,
+            "a backend returned no depth".into(),
+        );
+    };
+    let errs: Vec<f64> = (0..da.len().min(db.len()))
+        .filter(|&p| ia.rgba[4 * p + 3] >= 0.5)
+        .map(|p| {
+            let d = (da[p] - db[p]).abs() as f64;
+            if d.is_nan() {
+                f64::INFINITY
+            } else {
+                d
+            }
+        })
+        .collect();
+    let bad = errs.iter().filter(|&&e| e > tol as f64).count();
+    let pass = da.len() == db.len() && bad as f64 <= 0.001 * errs.len() as f64;
+    row(
+        fixture,
+        "render_depth",
+        errs.clone(),
+        format!("{tol:.2e} on 99.9%"),
+        pass,
+        format!("{bad} of {} pixels with alpha >= 0.5 outside", errs.len()),
+    )
+}
+
+/// SEMANTICS.md 14 render statistics: rays identical, the other totals within 0.1% (at
+/// least 1: one flipped step decision on a frame with fewer than 1000 steps). The error is
+/// the largest relative difference.
+fn stats_row(fixture: &str, a: &RenderStats, b: &RenderStats) -> StageResult {
+    let pairs = [
+        (a.steps, b.steps),
+        (a.samples_evaluated, b.samples_evaluated),
+        (a.skipped_distance, b.skipped_distance),
+        (a.skipped_occupancy, b.skipped_occupancy),
+    ];
+    let errs: Vec<f64> = pairs
+        .iter()
+        .map(|&(x, y)| x.abs_diff(y) as f64 / x.max(1) as f64)
+        .collect();
+    let pass = a.rays == b.rays
+        && pairs
+            .iter()
+            .all(|&(x, y)| x.abs_diff(y) <= (x / 1000).max(1));
+    row(
+        fixture,
+        "render_stats",
+        errs,
+        "rays equal, 0.1% (>= 1)".into(),
+        pass,
+        format!(
+            "steps {}/{}, evaluated {}/{}, distance jumps {}/{}, occupancy skips {}/{}",
+            a.steps,
+            b.steps,
+            a.samples_evaluated,
+            b.samples_evaluated,
+            a.skipped_distance,
+            b.skipped_distance,
+            a.skipped_occupancy,
+            b.skipped_occupancy
+        ),
+    )
 }
 
 /// The middle z slice of a density grid of `shape` in storage order, as an x-by-y gray image.
@@ -549,7 +658,7 @@ pub fn compare_dir<A: Backend, B: Backend>(
 mod tests {
     use super::*;
     use nerf_asset::cpu::{Cpu, CpuModel};
-    use nerf_asset_core::{BackendError, Image};
+    use nerf_asset_core::BackendError;
     use nerf_asset_format::example::{example_asset, ExampleShape};
 
     /// The CPU backend with `skew` added to its spatial outputs and pixels: a backend that
@@ -600,6 +709,9 @@ mod tests {
         fn occupancy(&self, m: &CpuModel, p: &[Vec3]) -> Result<Vec<bool>, BackendError> {
             self.0.occupancy(m, p)
         }
+        fn distance(&self, m: &CpuModel, p: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+            self.0.distance(m, p)
+        }
     }
 
     fn options() -> CompareOptions {
@@ -633,9 +745,12 @@ mod tests {
                 ("spatial", false),
                 ("view", true),
                 ("occupancy", true),
+                ("distance", true),
                 ("density_nodes", true),
                 ("baked_density", true),
                 ("render", false),
+                ("render_depth", true),
+                ("render_stats", true),
             ]
         );
         let spatial = &rows[2];
@@ -656,8 +771,8 @@ mod tests {
         assert_eq!(report.failures().count(), 2);
         assert!(report.table().contains("FAIL"));
         let json: serde_json::Value = serde_json::from_str(&report.to_json()).unwrap();
-        assert_eq!(json["results"][7]["stage"], "render");
-        assert_eq!(json["results"][7]["pass"], false);
+        assert_eq!(json["results"][8]["stage"], "render");
+        assert_eq!(json["results"][8]["pass"], false);
     }
 
     #[test]

@@ -91,7 +91,7 @@ pub fn launch(
     let gpu = &shared.gpu;
     let device = &gpu.device;
     let pipeline = m.kernels.pipeline(gpu, &shared.layouts, stage)?;
-    let (gx, gy) = grid(job.count, gpu.limits.max_compute_workgroups_per_dimension);
+    let (gx, gy) = grid(job.count, m.max_dim);
     let what = stage.entry();
     let limit = gpu.limits.max_storage_buffer_binding_size;
     for words in [out_words, input.len()] {

@@ -71,26 +71,102 @@ fn shape4(s: [usize; 3]) -> [u32; 4] {
     [s[0] as u32, s[1] as u32, s[2] as u32, 0]
 }
 
+/// The codes of the `Params` enum fields and `Job.flags` shared with nerf.wgsl (substituted
+/// into the shader by [`wgsl_constants`]; no number is written twice).
+pub mod codes {
+    pub const GRID_MODE_UNIFORM_HASH: u32 = 0;
+    pub const GRID_MODE_TCNN: u32 = 1;
+    pub const WARP_BOUND: u32 = 0;
+    pub const WARP_BBOX: u32 = 1;
+    pub const FEATURE_ACT_NONE: u32 = 0;
+    pub const FEATURE_ACT_SIGMOID: u32 = 1;
+    pub const DIR_ENC_SIN3COS3: u32 = 0;
+    pub const DIR_ENC_INTERLEAVED: u32 = 1;
+    pub const COLOR_MODE_ADDITIVE: u32 = 0;
+    pub const COLOR_MODE_LOGIT_SUM: u32 = 1;
+    pub const COLOR_MODE_DEFERRED: u32 = 2;
+    pub const GRID_ORDER_C: u32 = 0;
+    pub const GRID_ORDER_F: u32 = 1;
+    pub const GRID_ALIGN_NODE: u32 = 0;
+    pub const GRID_ALIGN_CELL: u32 = 1;
+    pub const FLAG_DISTANCE_SKIP: u32 = 1;
+    pub const FLAG_OCCUPANCY_SKIP: u32 = 2;
+
+    /// Every code by its WGSL name.
+    pub const ALL: &[(&str, u32)] = &[
+        ("GRID_MODE_UNIFORM_HASH", GRID_MODE_UNIFORM_HASH),
+        ("GRID_MODE_TCNN", GRID_MODE_TCNN),
+        ("WARP_BOUND", WARP_BOUND),
+        ("WARP_BBOX", WARP_BBOX),
+        ("FEATURE_ACT_NONE", FEATURE_ACT_NONE),
+        ("FEATURE_ACT_SIGMOID", FEATURE_ACT_SIGMOID),
+        ("DIR_ENC_SIN3COS3", DIR_ENC_SIN3COS3),
+        ("DIR_ENC_INTERLEAVED", DIR_ENC_INTERLEAVED),
+        ("COLOR_MODE_ADDITIVE", COLOR_MODE_ADDITIVE),
+        ("COLOR_MODE_LOGIT_SUM", COLOR_MODE_LOGIT_SUM),
+        ("COLOR_MODE_DEFERRED", COLOR_MODE_DEFERRED),
+        ("GRID_ORDER_C", GRID_ORDER_C),
+        ("GRID_ORDER_F", GRID_ORDER_F),
+        ("GRID_ALIGN_NODE", GRID_ALIGN_NODE),
+        ("GRID_ALIGN_CELL", GRID_ALIGN_CELL),
+        ("FLAG_DISTANCE_SKIP", FLAG_DISTANCE_SKIP),
+        ("FLAG_OCCUPANCY_SKIP", FLAG_OCCUPANCY_SKIP),
+    ];
+}
+
+/// WGSL `const` declarations of the hash primes (core's [`reference::HASH_PRIMES`]) and of
+/// every [`codes`] entry.
+pub fn wgsl_constants() -> String {
+    let p = reference::HASH_PRIMES;
+    let mut s = format!(
+        "const PRIME_X: u32 = {}u;\nconst PRIME_Y: u32 = {}u;\nconst PRIME_Z: u32 = {}u;\n",
+        p[0], p[1], p[2]
+    );
+    for (name, v) in codes::ALL {
+        s += &format!("const {name}: u32 = {v}u;\n");
+    }
+    s
+}
+
 impl ModelParams {
     pub fn new(m: &Model) -> ModelParams {
+        use codes::*;
         let c = &m.conventions;
         ModelParams {
             levels: m.levels as u32,
             table_size: m.table_size as u32,
             features: m.features as u32,
             table_pow2: (m.table_size as u32).is_power_of_two() as u32,
-            grid_mode: (c.grid_mode == GridMode::Tcnn) as u32,
-            warp: (c.warp == Warp::Bbox) as u32,
-            feature_act: (c.feature_activation == FeatureActivation::Sigmoid) as u32,
-            dir_enc: (c.dir_encoding == DirEncoding::Interleaved) as u32,
+            grid_mode: match c.grid_mode {
+                GridMode::UniformHash => GRID_MODE_UNIFORM_HASH,
+                GridMode::Tcnn => GRID_MODE_TCNN,
+            },
+            warp: match c.warp {
+                Warp::Bound => WARP_BOUND,
+                Warp::Bbox => WARP_BBOX,
+            },
+            feature_act: match c.feature_activation {
+                FeatureActivation::None => FEATURE_ACT_NONE,
+                FeatureActivation::Sigmoid => FEATURE_ACT_SIGMOID,
+            },
+            dir_enc: match c.dir_encoding {
+                DirEncoding::Sin3cos3 => DIR_ENC_SIN3COS3,
+                DirEncoding::Interleaved => DIR_ENC_INTERLEAVED,
+            },
             dir_pi: c.dir_pi as u32,
             color_mode: match c.color_mode {
-                ColorMode::Additive => 0,
-                ColorMode::LogitSum => 1,
-                ColorMode::Deferred => 2,
+                ColorMode::Additive => COLOR_MODE_ADDITIVE,
+                ColorMode::LogitSum => COLOR_MODE_LOGIT_SUM,
+                ColorMode::Deferred => COLOR_MODE_DEFERRED,
             },
-            grid_order: (c.grid_order == GridOrder::F) as u32,
-            grid_align: (c.grid_align == GridAlign::Cell) as u32,
+            grid_order: match c.grid_order {
+                GridOrder::C => GRID_ORDER_C,
+                GridOrder::F => GRID_ORDER_F,
+            },
+            grid_align: match c.grid_align {
+                GridAlign::Node => GRID_ALIGN_NODE,
+                GridAlign::Cell => GRID_ALIGN_CELL,
+            },
             n_spatial: m.spatial.len() as u32,
             n_vdep: m.vdep.len() as u32,
             n_feat: m.n_spatial_features as u32,

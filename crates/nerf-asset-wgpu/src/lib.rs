@@ -2,7 +2,7 @@
 //!
 //! What it is for: [`Wgpu`] implements [`nerf_asset_core::Backend`] with one WGSL module
 //! (`src/shaders/nerf.wgsl`) holding a kernel per stage (hash indices, encoding, spatial and
-//! view-dependent MLPs, density-grid nodes, occupancy) and the full renderer of SEMANTICS.md
+//! view-dependent MLPs, density-grid nodes, occupancy, distance) and the full renderer of SEMANTICS.md
 //! sections 9-11. Each kernel transcribes core's scalar reference functions in the same
 //! operation order, so results agree with the CPU backend within SEMANTICS.md section 14.
 //! What it is not: it does no file I/O, makes no convention decisions of its own (those live
@@ -77,6 +77,8 @@ pub struct WgpuModel {
     width: u32,
     /// The renderer's work bounds for this model's shapes.
     costs: render::WaveCosts,
+    /// Workgroups per dispatch dimension (the device limit unless lowered for a test).
+    max_dim: u32,
     /// Keeps the model buffers alive as long as the bind group.
     _buffers: Vec<wgpu::Buffer>,
 }
@@ -177,6 +179,16 @@ impl Wgpu {
     ) -> Result<(Vec<f32>, Option<f64>), BackendError> {
         point_stage(m, Stage::Spatial, pts, m.spatial_out, 0)
             .map(|(w, ns)| (w.into_iter().map(f32::from_bits).collect(), ns))
+    }
+}
+
+impl WgpuModel {
+    /// Caps the workgroups per dispatch dimension below the device's limit (at least 1), so
+    /// that a test crosses the 2-D dispatch split (dispatch::grid) with a few workgroups
+    /// instead of 65535; results must not change.
+    pub fn set_max_workgroups_per_dimension(&mut self, n: u32) {
+        let limit = self.shared.gpu.limits.max_compute_workgroups_per_dimension;
+        self.max_dim = n.clamp(1, limit);
     }
 }
 
@@ -324,6 +336,7 @@ impl Backend for Wgpu {
             n_feat: model.n_spatial_features,
             width: bucket,
             costs: render::WaveCosts::new(model),
+            max_dim: gpu.limits.max_compute_workgroups_per_dimension,
             _buffers: buffers,
         })
     }
@@ -427,6 +440,10 @@ impl Backend for Wgpu {
     fn occupancy(&self, m: &WgpuModel, pts: &[Vec3]) -> Result<Vec<bool>, BackendError> {
         point_stage(m, Stage::Occupancy, pts, 1, 0)
             .map(|(w, _)| w.into_iter().map(|x| x != 0).collect())
+    }
+
+    fn distance(&self, m: &WgpuModel, pts: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+        point_stage(m, Stage::Distance, pts, 1, 0).map(|(w, _)| to_f32(w))
     }
 }
 

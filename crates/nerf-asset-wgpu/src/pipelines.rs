@@ -11,6 +11,13 @@ use crate::context::Gpu;
 
 const SOURCE: &str = include_str!("shaders/nerf.wgsl");
 
+/// The WGSL module for one width bucket: `MAXW` and the Rust-side constants substituted.
+pub fn source(width: u32) -> String {
+    SOURCE
+        .replace("{{MAXW}}", &width.to_string())
+        .replace("{{CONSTANTS}}", &crate::layout::wgsl_constants())
+}
+
 /// Private-array sizes the shader is compiled for; a model uses the smallest that fits.
 pub const WIDTH_BUCKETS: [u32; 4] = [64, 128, 256, 512];
 
@@ -23,6 +30,7 @@ pub enum Stage {
     View,
     DensityNodes,
     Occupancy,
+    Distance,
     /// The wavefront renderer's kernels (the `wave` pipeline layout).
     RayInit,
     RayMarch,
@@ -39,6 +47,7 @@ impl Stage {
             Stage::View => "view",
             Stage::DensityNodes => "density_nodes",
             Stage::Occupancy => "occupancy",
+            Stage::Distance => "distance",
             Stage::RayInit => "ray_init",
             Stage::RayMarch => "ray_march",
             Stage::RayFinish => "ray_finish",
@@ -136,7 +145,7 @@ pub struct Kernels {
 
 impl Kernels {
     pub fn new(gpu: &Gpu, width: u32) -> Result<Kernels, BackendError> {
-        let src = SOURCE.replace("{{MAXW}}", &width.to_string());
+        let src = source(width);
         let module = gpu.scoped("compiling nerf.wgsl", || {
             gpu.device
                 .create_shader_module(wgpu::ShaderModuleDescriptor {

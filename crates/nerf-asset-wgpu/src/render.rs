@@ -214,7 +214,16 @@ pub fn render_with(
         });
     }
     let tone = tone_scale(o)?;
-    let flags = o.distance_skip as u32 | (o.occupancy_skip as u32) << 1;
+    use crate::layout::codes::{FLAG_DISTANCE_SKIP, FLAG_OCCUPANCY_SKIP};
+    let flags = if o.distance_skip {
+        FLAG_DISTANCE_SKIP
+    } else {
+        0
+    } | if o.occupancy_skip {
+        FLAG_OCCUPANCY_SKIP
+    } else {
+        0
+    };
     let spp = (n * n) as usize;
     let costs = m.costs;
     let slots = costs.slots(budget);
@@ -323,7 +332,7 @@ fn run_tile(
     timing: &mut RenderTiming,
 ) -> Result<Tile, BackendError> {
     let gpu = &m.shared.gpu;
-    let max_dim = gpu.limits.max_compute_workgroups_per_dimension;
+    let max_dim = m.max_dim;
     let ray_grid = grid(rays as u32, max_dim);
     let pix_grid = grid(count as u32, max_dim);
     let max_rounds = job.shape[2];

@@ -296,3 +296,92 @@ fn a_cancel_stops_the_wavefront_between_launches_and_progress_counts_pixels() {
     assert!(matches!(e, nerf_asset_core::BackendError::Cancelled), "{e}");
     assert_eq!(launches.load(std::sync::atomic::Ordering::Relaxed), 1);
 }
+
+/// `(name, offset_of!)` of each listed field of a host mirror.
+macro_rules! host_offsets {
+    ($t:ty; $($f:ident),* $(,)?) => {
+        vec![$((stringify!($f), std::mem::offset_of!($t, $f))),*]
+    };
+}
+
+/// `(name, offset)` of every member of the WGSL struct `name` (naga's reflection of the
+/// module as the device compiles it), and the struct's size.
+fn wgsl_members(module: &naga::Module, name: &str) -> (Vec<(String, usize)>, usize) {
+    let (_, ty) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("nerf.wgsl has no struct {name}"));
+    match &ty.inner {
+        naga::TypeInner::Struct { members, span } => (
+            members
+                .iter()
+                .map(|m| (m.name.clone().unwrap_or_default(), m.offset as usize))
+                .collect(),
+            *span as usize,
+        ),
+        other => panic!("{name} is not a struct: {other:?}"),
+    }
+}
+
+#[test]
+fn host_mirrors_match_the_wgsl_structs_member_by_member() {
+    use crate::layout::{JobParams, ModelParams};
+    let src = crate::pipelines::source(64);
+    let module = naga::front::wgsl::parse_str(&src).expect("nerf.wgsl parses");
+    let params = host_offsets!(ModelParams;
+        levels, table_size, features, table_pow2, grid_mode, warp, feature_act, dir_enc,
+        dir_pi, color_mode, grid_order, grid_align, n_spatial, n_vdep, n_feat, freqs, split,
+        q_tau, spatial_out, vdep_out, dens_shape, dist_shape, bbox_min, bbox_max, scal);
+    let job = host_offsets!(JobParams;
+        count, offset, level, flags, width, height, spp_side, aux, shape, eye, forward, right,
+        up, background, tone);
+    for (wgsl, host, size) in [
+        ("Params", params, std::mem::size_of::<ModelParams>()),
+        ("Job", job, std::mem::size_of::<JobParams>()),
+    ] {
+        let (members, span) = wgsl_members(&module, wgsl);
+        let host: Vec<(String, usize)> =
+            host.into_iter().map(|(n, o)| (n.to_string(), o)).collect();
+        assert_eq!(
+            members, host,
+            "struct {wgsl}: WGSL (name, offset) vs the Rust mirror"
+        );
+        assert_eq!(
+            span, size,
+            "struct {wgsl}: WGSL size vs size_of the Rust mirror"
+        );
+    }
+}
+
+#[test]
+fn shared_constants_come_from_rust() {
+    // The shader holds no literal hash prime; the substituted module declares core's primes
+    // and every code ModelParams uses.
+    let raw = include_str!("shaders/nerf.wgsl");
+    for p in reference::HASH_PRIMES.iter().filter(|&&p| p > 1) {
+        assert!(
+            !raw.contains(&p.to_string()),
+            "nerf.wgsl writes the prime {p} itself"
+        );
+    }
+    let module = naga::front::wgsl::parse_str(&crate::pipelines::source(64)).unwrap();
+    let value = |name: &str| -> u32 {
+        let (_, c) = module
+            .constants
+            .iter()
+            .find(|(_, c)| c.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("no const {name}"));
+        match module.global_expressions[c.init] {
+            naga::Expression::Literal(naga::Literal::U32(v)) => v,
+            ref e => panic!("{name}: {e:?}"),
+        }
+    };
+    assert_eq!(
+        [value("PRIME_X"), value("PRIME_Y"), value("PRIME_Z")],
+        reference::HASH_PRIMES
+    );
+    for (name, v) in crate::layout::codes::ALL {
+        assert_eq!(value(name), *v, "{name}");
+    }
+}

@@ -231,4 +231,8 @@ impl Backend for AnyBackend {
     fn occupancy(&self, m: &AnyModel, pts: &[Vec3]) -> Result<Vec<bool>, BackendError> {
         forward!(self, m, b, pm => b.occupancy(pm, pts))
     }
+
+    fn distance(&self, m: &AnyModel, pts: &[Vec3]) -> Result<Vec<f32>, BackendError> {
+        forward!(self, m, b, pm => b.distance(pm, pts))
+    }
 }

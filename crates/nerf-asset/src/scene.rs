@@ -128,6 +128,11 @@ impl Scene {
         self.with_fallback(|b, m, _| b.occupancy(m, pts))
     }
 
+    /// SEMANTICS.md section 8 distance value at each point (what the distance skip reads).
+    pub fn distance(&mut self, pts: &[Vec3]) -> Result<Vec<f32>, Error> {
+        self.with_fallback(|b, m, _| b.distance(m, pts))
+    }
+
     /// Raw spatial MLP output, stride `model().spatial_outputs()`.
     pub fn spatial(&mut self, pts: &[Vec3]) -> Result<Vec<f32>, Error> {
         self.with_fallback(|b, m, _| b.spatial(m, pts))

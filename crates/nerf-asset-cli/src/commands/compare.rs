@@ -106,6 +106,7 @@ pub fn run(args: &Args) -> Result<Status> {
         height: args.height,
         seed: args.seed,
         out: args.out.clone(),
+        density_shape: None,
     };
     let bar = progress::bar(files.len() as u64, "compare");
     let mut started = 0u64;

@@ -302,7 +302,18 @@ pub(crate) fn validate_glb(bytes: &[u8], case: &str) {
             } else if std::env::var("NERF_ASSET_REQUIRE_VALIDATOR").as_deref() == Ok("1") {
                 panic!("NERF_ASSET_REQUIRE_VALIDATOR=1 but no validator: set NERF_ASSET_GLTF_VALIDATOR or run `npm install --prefix target/tools gltf-validator`");
             } else {
-                eprintln!("SKIP glTF-Validator for {case}: not installed (npm install --prefix target/tools gltf-validator)");
+                let line = format!("SKIPPED validator {case}: glTF-Validator not installed (npm install --prefix target/tools gltf-validator)");
+                eprintln!("{line}");
+                if let Some(log) = std::env::var_os("NERF_ASSET_TEST_LOG") {
+                    use std::io::Write;
+                    if let Ok(mut f) = std::fs::OpenOptions::new()
+                        .create(true)
+                        .append(true)
+                        .open(log)
+                    {
+                        let _ = writeln!(f, "{line}");
+                    }
+                }
                 return;
             }
         }

@@ -2,10 +2,14 @@
 // reference in nerf-asset-core (reference.rs, model.rs) in the same operation order, so that
 // the CPU and this backend agree within SEMANTICS.md section 14.
 //
-// `MAXW` is substituted by the host (pipelines.rs): the widest vector any layer, the encoding
+// `MAXW` and `CONSTANTS` are substituted by the host (pipelines.rs): the widest vector any layer, the encoding
 // or the vdep input needs, rounded up to a bucket, so private arrays fit every asset shape.
 
 const MAXW: u32 = {{MAXW}}u;
+
+// Hash primes and the codes of the `Params` enum fields and `Job.flags`, generated from Rust
+// (layout.rs `wgsl_constants`), so the shader cannot drift from the host.
+{{CONSTANTS}}
 const WG: u32 = 64u;
 const BIG: f32 = 3.0e38;
 
@@ -15,14 +19,14 @@ struct Params {
     table_size: u32,
     features: u32,
     table_pow2: u32,
-    grid_mode: u32,      // 0 uniform_hash, 1 tcnn
-    warp: u32,           // 0 bound, 1 bbox
-    feature_act: u32,    // 0 none, 1 sigmoid
-    dir_enc: u32,        // 0 sin3cos3, 1 interleaved
+    grid_mode: u32,      // GRID_MODE_*
+    warp: u32,           // WARP_*
+    feature_act: u32,    // FEATURE_ACT_*
+    dir_enc: u32,        // DIR_ENC_*
     dir_pi: u32,
-    color_mode: u32,     // 0 additive, 1 logit_sum, 2 deferred
-    grid_order: u32,     // 0 c, 1 f
-    grid_align: u32,     // 0 node, 1 cell
+    color_mode: u32,     // COLOR_MODE_*
+    grid_order: u32,     // GRID_ORDER_*
+    grid_align: u32,     // GRID_ALIGN_*
     n_spatial: u32,      // spatial layer count
     n_vdep: u32,         // vdep layer count
     n_feat: u32,         // spatial outputs - 4
@@ -43,7 +47,7 @@ struct Job {
     count: u32,          // items in this dispatch
     offset: u32,         // global index of item 0 (render: first pixel of the tile)
     level: u32,          // hash_indices: level
-    flags: u32,          // render: bit 0 distance skip, bit 1 occupancy skip
+    flags: u32,          // render: FLAG_DISTANCE_SKIP | FLAG_OCCUPANCY_SKIP
     width: u32,
     height: u32,
     spp_side: u32,
@@ -109,7 +113,7 @@ fn distance_q(i: u32) -> u32 {
 
 fn warp_point(p: vec3<f32>) -> vec3<f32> {
     var u: vec3<f32>;
-    if (P.warp == 0u) {
+    if (P.warp == WARP_BOUND) {
         u = (p / P.bbox_min.w + 1.0) / 2.0;
     } else {
         u = (p - P.bbox_min.xyz) / (P.bbox_max.xyz - P.bbox_min.xyz);
@@ -119,7 +123,7 @@ fn warp_point(p: vec3<f32>) -> vec3<f32> {
 
 fn level_x(u: vec3<f32>, res: u32) -> vec3<f32> {
     let r = f32(res);
-    if (P.grid_mode == 0u) {
+    if (P.grid_mode == GRID_MODE_UNIFORM_HASH) {
         return u * r;
     }
     return u * (r - 1.0) + vec3<f32>(0.5);
@@ -142,7 +146,7 @@ fn vertex_index(v: vec3<u32>, res: u32, dense: bool) -> u32 {
         // res^3 <= T < 2^31 (checked on the host), so this cannot wrap.
         return (v.x + v.y * res + v.z * res * res) % t;
     }
-    let h = (v.x * 1u) ^ (v.y * 2654435761u) ^ (v.z * 805459861u);
+    let h = (v.x * PRIME_X) ^ (v.y * PRIME_Y) ^ (v.z * PRIME_Z);
     if (P.table_pow2 == 1u) {
         return h & (t - 1u);
     }
@@ -212,7 +216,7 @@ fn vdep_mlp() {
 }
 
 fn feature_act(x: f32) -> f32 {
-    if (P.feature_act == 1u) {
+    if (P.feature_act == FEATURE_ACT_SIGMOID) {
         return sigmoid(x);
     }
     return x;
@@ -224,7 +228,7 @@ fn encode_dir(d: vec3<f32>) {
     for (var k = 0u; k < P.freqs; k++) {
         let a = d * s;
         let o = 6u * k;
-        if (P.dir_enc == 0u) {
+        if (P.dir_enc == DIR_ENC_SIN3COS3) {
             denc[o] = sin(a.x);
             denc[o + 1u] = sin(a.y);
             denc[o + 2u] = sin(a.z);
@@ -257,7 +261,7 @@ fn append_dir() {
 fn grid_coord(p: vec3<f32>, n: vec3<u32>) -> vec3<f32> {
     let rel = (p - P.bbox_min.xyz) / (P.bbox_max.xyz - P.bbox_min.xyz);
     var g: vec3<f32>;
-    if (P.grid_align == 0u) {
+    if (P.grid_align == GRID_ALIGN_NODE) {
         g = rel * vec3<f32>(n - vec3<u32>(1u));
     } else {
         g = rel * vec3<f32>(n) - vec3<f32>(0.5);
@@ -266,7 +270,7 @@ fn grid_coord(p: vec3<f32>, n: vec3<u32>) -> vec3<f32> {
 }
 
 fn grid_index(n: vec3<u32>, i: vec3<u32>) -> u32 {
-    if (P.grid_order == 0u) {
+    if (P.grid_order == GRID_ORDER_C) {
         return (i.x * n.y + i.y) * n.z + i.z;
     }
     return (i.z * n.y + i.y) * n.x + i.x;
@@ -388,14 +392,14 @@ fn density_nodes(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups)
     let node = J.offset + i;
     let n = J.shape.xyz;
     var ijk: vec3<u32>;
-    if (P.grid_order == 0u) {
+    if (P.grid_order == GRID_ORDER_C) {
         ijk = vec3<u32>(node / (n.y * n.z), (node / n.z) % n.y, node % n.z);
     } else {
         ijk = vec3<u32>(node % n.x, (node / n.x) % n.y, node / (n.x * n.y));
     }
     let extent = P.bbox_max.xyz - P.bbox_min.xyz;
     var p: vec3<f32>;
-    if (P.grid_align == 0u) {
+    if (P.grid_align == GRID_ALIGN_NODE) {
         p = P.bbox_min.xyz + vec3<f32>(ijk) / vec3<f32>(max(n, vec3<u32>(2u)) - vec3<u32>(1u)) * extent;
     } else {
         p = P.bbox_min.xyz + (vec3<f32>(ijk) + vec3<f32>(0.5)) / vec3<f32>(n) * extent;
@@ -413,6 +417,16 @@ fn occupancy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
         return;
     }
     output[i] = select(0u, 1u, occupied(point_at(i)));
+}
+
+@compute @workgroup_size(64)
+fn distance(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+            @builtin(local_invocation_id) lid: vec3<u32>) {
+    let i = item_index(wid, nwg, lid);
+    if (i >= J.count) {
+        return;
+    }
+    output[i] = bitcast<u32>(distance_at(point_at(i)));
 }
 
 // ---- renderer (SEMANTICS.md sections 9-11): a wavefront -------------------------------------
@@ -474,7 +488,7 @@ fn ray_count() -> u32 {
 }
 
 fn is_deferred() -> bool {
-    return P.split == 1u && P.color_mode == 2u;
+    return P.split == 1u && P.color_mode == COLOR_MODE_DEFERRED;
 }
 
 // Unit direction through image position (fx, fy), as `Camera::ray_dir`.
@@ -569,8 +583,8 @@ fn ray_march(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
 
     let dt = P.bbox_max.w;
     let m = P.scal.y;
-    let dist_skip = (J.flags & 1u) != 0u;
-    let occ_skip = (J.flags & 2u) != 0u;
+    let dist_skip = (J.flags & FLAG_DISTANCE_SKIP) != 0u;
+    let occ_skip = (J.flags & FLAG_OCCUPANCY_SKIP) != 0u;
     let deferred = is_deferred();
     let nf = P.n_feat;
     if (!deferred) {
@@ -650,7 +664,7 @@ fn ray_march(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
             var c: vec3<f32>;
             if (P.split == 0u) {
                 c = vec3<f32>(sigmoid(v.x), sigmoid(v.y), sigmoid(v.z));
-            } else if (P.color_mode == 0u) {
+            } else if (P.color_mode == COLOR_MODE_ADDITIVE) {
                 let diffuse = vec3<f32>(sigmoid(s_rgb.x), sigmoid(s_rgb.y), sigmoid(s_rgb.z));
                 let spec = vec3<f32>(sigmoid(v.x), sigmoid(v.y), sigmoid(v.z));
                 c = min(diffuse + spec, vec3<f32>(1.0));
