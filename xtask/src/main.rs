@@ -5,6 +5,7 @@
 //!   backend comparison, run through the CLI's `compare` command;
 //! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
 //! - `fuzz --seconds N [--target T]`: each cargo-fuzz target for N seconds, seeded from fixtures/;
+//! - `python`: the Python stage of `test` alone (venv under target/py, wheel, pytest, Ray);
 //! - `tidy`: the crate layering of ARCHITECTURE.md, read from every Cargo.toml (also a test);
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
@@ -13,6 +14,7 @@
 mod compare;
 mod fuzz;
 mod gen_fixtures;
+mod python;
 mod test;
 mod tidy;
 
@@ -36,6 +38,8 @@ enum Task {
     Compare(compare::Args),
     /// Everything CI runs: prerequisites, fixture check, workspace tests, backend comparison.
     Test(test::Args),
+    /// The Python bindings' stage of `test` alone: venv, wheel, pytest suite, Ray example.
+    Python,
     /// Each cargo-fuzz target for N seconds (nightly), corpus seeded from fixtures/.
     Fuzz(fuzz::Args),
     /// The crate layering of ARCHITECTURE.md, checked on every workspace Cargo.toml.
@@ -58,6 +62,15 @@ fn main() -> ExitCode {
         Task::Test(a) => test::run(&a),
         Task::Fuzz(a) => fuzz::run(&a),
         Task::Tidy(a) => tidy::run(&a),
+        Task::Python => {
+            let (ok, note) = python::stage(&root(), compare::tested_cli());
+            println!("xtask python: {} {note}", if ok { "ok" } else { "FAILED" });
+            Ok(if ok {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
     };
     match result {
         Ok(code) => code,

@@ -137,6 +137,14 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     };
     steps.push(step);
 
+    println!("xtask test: python bindings (crates/nerf-asset-py)");
+    let (ok, note) = crate::python::stage(&root, crate::compare::tested_cli());
+    steps.push(Step {
+        name: "python",
+        ok,
+        note,
+    });
+
     let failed = steps.iter().filter(|s| !s.ok).count();
     println!();
     for s in &steps {
@@ -185,7 +193,7 @@ fn run_tests(mut cmd: Command) -> Result<(bool, Totals)> {
     Ok((status.success() && totals.failed == 0, totals))
 }
 
-fn is_root() -> bool {
+pub(crate) fn is_root() -> bool {
     Command::new("id")
         .arg("-u")
         .output()
@@ -193,7 +201,7 @@ fn is_root() -> bool {
         .unwrap_or(false)
 }
 
-fn have(program: &str) -> bool {
+pub(crate) fn have(program: &str) -> bool {
     Command::new("sh")
         .args(["-c", &format!("command -v {program} >/dev/null 2>&1")])
         .status()

@@ -161,7 +161,7 @@ const RULES: &[Rule] = &[
         )],
         why: FRONT_END_WHY,
     },
-    // The Python bindings (future): a front end like the CLI.
+    // The Python bindings: a front end like the CLI.
     Rule {
         krate: "nerf-asset-py",
         role: Role::Layer(5),

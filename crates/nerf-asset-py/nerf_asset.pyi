@@ -1,0 +1,160 @@
+"""Load, validate, render and query ADOBE_nerf_asset glTF neural assets.
+
+numpy in, numpy out; the GIL is released during every computation, so Python threads and
+Ray workers run in parallel. Backends: "cpu", "wgpu" or "auto" (wgpu on a hardware GPU or
+the adapter NERF_ASSET_ADAPTER names, else the CPU; a device fault under "auto" continues on
+the CPU).
+"""
+
+from os import PathLike
+from typing import Any, Dict, List, Literal, Optional, Sequence, Tuple, Union, overload
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+Backend = Literal["cpu", "wgpu", "auto"]
+StrPath = Union[str, "PathLike[str]"]
+Vec3 = Union[Sequence[float], Tuple[float, float, float]]
+Shape = Union[int, Sequence[int]]
+
+class NerfAssetError(Exception):
+    """Base of every error nerf_asset raises; the message names the file and the field."""
+
+    file: Optional[str]
+    """The file the error is about, if any."""
+    field: Optional[str]
+    """The JSON path of the (first) field at fault, e.g. nodes[0].extensions.ADOBE_nerf_asset.density."""
+    problems: List[Dict[str, str]]
+    """Every validation error (ValidationError only; empty otherwise), as validate() reports them."""
+
+class FormatError(NerfAssetError):
+    """The file cannot be used as an asset: unreadable, not glTF/GLB, no extension node, cannot be written."""
+
+class ValidationError(FormatError):
+    """The file was read but validation found errors (`problems` lists every one)."""
+
+class ConventionsError(NerfAssetError):
+    """The conventions (or the asset under them) cannot be used."""
+
+class BackendError(NerfAssetError):
+    """The backend failed: no adapter, device lost, out of memory, a device limit."""
+
+class CancelledError(BackendError):
+    """The work was cancelled before it finished."""
+
+class Asset:
+    """One ADOBE_nerf_asset node of an opened .gltf / .glb file."""
+
+    @property
+    def path(self) -> str: ...
+    @property
+    def node(self) -> int:
+        """The glTF node index of this extension node."""
+    @property
+    def info(self) -> Dict[str, Any]:
+        """What `nerf-asset inspect --json` prints for the file."""
+    @property
+    def warnings(self) -> List[Dict[str, str]]:
+        """The load's warnings, as validate() reports problems."""
+    @property
+    def conventions(self) -> Dict[str, Any]:
+        """The conventions this asset runs under (SEMANTICS.md names)."""
+    def query(
+        self,
+        points: npt.ArrayLike,
+        dirs: Optional[npt.ArrayLike] = None,
+        backend: Backend = "auto",
+    ) -> Dict[str, npt.NDArray[np.float32]]:
+        """Evaluate the network at (N, 3) points (asset frame) and optional (N, 3) directions.
+
+        Returns float32 arrays named as in `nerf-asset query`'s .npz: spatial (N, S),
+        sigma (N,), diffuse (N, 3), features (N, F) and, with dirs, vdep (N, V), color (N, 3).
+        """
+    @overload
+    def render(
+        self,
+        width: int = 800,
+        height: int = 800,
+        *,
+        azim: Optional[float] = None,
+        elev: Optional[float] = None,
+        dist: Optional[float] = None,
+        lookat: Optional[Vec3] = None,
+        fov: Optional[float] = None,
+        spp: int = 1,
+        background: Optional[Vec3] = None,
+        exposure: Optional[float] = None,
+        gamma: Optional[float] = None,
+        color_temperature: Optional[float] = None,
+        skip: bool = True,
+        unclamped: bool = False,
+        depth: Literal[False] = False,
+        backend: Backend = "auto",
+    ) -> npt.NDArray[np.float32]:
+        """Render one frame: (H, W, 4) float32 RGBA in [0, 1], as `nerf-asset render` does."""
+    @overload
+    def render(
+        self,
+        width: int = 800,
+        height: int = 800,
+        *,
+        azim: Optional[float] = None,
+        elev: Optional[float] = None,
+        dist: Optional[float] = None,
+        lookat: Optional[Vec3] = None,
+        fov: Optional[float] = None,
+        spp: int = 1,
+        background: Optional[Vec3] = None,
+        exposure: Optional[float] = None,
+        gamma: Optional[float] = None,
+        color_temperature: Optional[float] = None,
+        skip: bool = True,
+        unclamped: bool = False,
+        depth: Literal[True],
+        backend: Backend = "auto",
+    ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """Render one frame and its depth: ((H, W, 4) RGBA, (H, W) expected distance)."""
+    def bake(
+        self,
+        density_shape: Optional[Shape] = None,
+        distance_shape: Optional[Shape] = None,
+        backend: Backend = "auto",
+    ) -> "Asset":
+        """Recompute the density and distance grids from the network; a new, unsaved Asset."""
+    def calibrate(
+        self,
+        samples: Optional[int] = None,
+        seed: Optional[int] = None,
+        backend: Backend = "auto",
+    ) -> Dict[str, Any]:
+        """Rank convention combinations against the density grid (`nerf-asset calibrate --json`)."""
+    def mesh(self) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]]:
+        """The stored coarse mesh: (V, 3) float32 vertices, (F, 3) uint32 faces."""
+    def save(self, path: StrPath, overwrite: bool = False) -> None:
+        """Write the document (.gltf or .glb by extension); keeps an existing file unless overwrite."""
+    def backend_kind(self, backend: Backend = "auto") -> Literal["cpu", "wgpu"]:
+        """Which backend `backend` runs this asset on."""
+
+def open(
+    path: StrPath,
+    node: Optional[int] = None,
+    conventions: Optional[Dict[str, Any]] = None,
+    threads: Optional[int] = None,
+) -> Asset:
+    """Open and validate a .gltf / .glb file; `node` is a glTF node index (default: the first extension node)."""
+
+def validate(path: StrPath) -> List[Dict[str, str]]:
+    """Every problem in the file (severity, code, path, pointer, message); empty when valid."""
+
+def adapters() -> List[Dict[str, str]]:
+    """The GPU adapters wgpu sees."""
+
+def save_png(
+    path: StrPath,
+    image: npt.ArrayLike,
+    bit_depth: Literal[8, 16] = 8,
+    overwrite: bool = False,
+) -> None:
+    """Write (H, W) or (H, W, 1..4) values in [0, 1] as a PNG, quantized as `nerf-asset render` does."""
