@@ -5,6 +5,7 @@
 //!   backend comparison, run through the CLI's `compare` command;
 //! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
 //! - `fuzz --seconds N [--target T]`: each cargo-fuzz target for N seconds, seeded from fixtures/;
+//! - `web [--check]`: `web/gen/`, the browser page's WGSL, layouts and codes from the Rust crates;
 //! - `tidy`: the crate layering of ARCHITECTURE.md, read from every Cargo.toml (also a test);
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
@@ -15,6 +16,7 @@ mod fuzz;
 mod gen_fixtures;
 mod test;
 mod tidy;
+mod web;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,6 +42,8 @@ enum Task {
     Fuzz(fuzz::Args),
     /// The crate layering of ARCHITECTURE.md, checked on every workspace Cargo.toml.
     Tidy(tidy::Args),
+    /// web/gen/: the WGSL, uniform layouts and enum codes the browser page imports.
+    Web(web::Args),
 }
 
 /// The workspace root (the xtask lives one level below it).
@@ -58,6 +62,7 @@ fn main() -> ExitCode {
         Task::Test(a) => test::run(&a),
         Task::Fuzz(a) => fuzz::run(&a),
         Task::Tidy(a) => tidy::run(&a),
+        Task::Web(a) => web::run(&a),
     };
     match result {
         Ok(code) => code,

@@ -86,6 +86,18 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         },
     });
 
+    println!("xtask test: checking web/gen");
+    let web_ok = crate::web::check(&root)?;
+    steps.push(Step {
+        name: "web/gen",
+        ok: web_ok,
+        note: if web_ok {
+            "up to date".into()
+        } else {
+            "stale: run `cargo xtask web` and commit".into()
+        },
+    });
+
     println!("xtask test: cargo test --workspace");
     let mut cmd = Command::new(cargo());
     cmd.current_dir(&root)

@@ -71,14 +71,22 @@ fn shape4(s: [usize; 3]) -> [u32; 4] {
     [s[0] as u32, s[1] as u32, s[2] as u32, 0]
 }
 
-impl ModelParams {
-    pub fn new(m: &Model) -> ModelParams {
-        let c = &m.conventions;
-        ModelParams {
-            levels: m.levels as u32,
-            table_size: m.table_size as u32,
-            features: m.features as u32,
-            table_pow2: (m.table_size as u32).is_power_of_two() as u32,
+/// The `Params` words that encode conventions (the codes nerf.wgsl switches on).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConventionWords {
+    pub grid_mode: u32,
+    pub warp: u32,
+    pub feature_act: u32,
+    pub dir_enc: u32,
+    pub dir_pi: u32,
+    pub color_mode: u32,
+    pub grid_order: u32,
+    pub grid_align: u32,
+}
+
+impl ConventionWords {
+    pub fn new(c: &nerf_asset_core::Conventions) -> ConventionWords {
+        ConventionWords {
             grid_mode: (c.grid_mode == GridMode::Tcnn) as u32,
             warp: (c.warp == Warp::Bbox) as u32,
             feature_act: (c.feature_activation == FeatureActivation::Sigmoid) as u32,
@@ -91,6 +99,41 @@ impl ModelParams {
             },
             grid_order: (c.grid_order == GridOrder::F) as u32,
             grid_align: (c.grid_align == GridAlign::Cell) as u32,
+        }
+    }
+
+    /// The word of the `Params` field `name`, if it encodes a convention.
+    pub fn get(&self, name: &str) -> Option<u32> {
+        Some(match name {
+            "grid_mode" => self.grid_mode,
+            "warp" => self.warp,
+            "feature_act" => self.feature_act,
+            "dir_enc" => self.dir_enc,
+            "dir_pi" => self.dir_pi,
+            "color_mode" => self.color_mode,
+            "grid_order" => self.grid_order,
+            "grid_align" => self.grid_align,
+            _ => return None,
+        })
+    }
+}
+
+impl ModelParams {
+    pub fn new(m: &Model) -> ModelParams {
+        let w = ConventionWords::new(&m.conventions);
+        ModelParams {
+            levels: m.levels as u32,
+            table_size: m.table_size as u32,
+            features: m.features as u32,
+            table_pow2: (m.table_size as u32).is_power_of_two() as u32,
+            grid_mode: w.grid_mode,
+            warp: w.warp,
+            feature_act: w.feature_act,
+            dir_enc: w.dir_enc,
+            dir_pi: w.dir_pi,
+            color_mode: w.color_mode,
+            grid_order: w.grid_order,
+            grid_align: w.grid_align,
             n_spatial: m.spatial.len() as u32,
             n_vdep: m.vdep.len() as u32,
             n_feat: m.n_spatial_features as u32,

@@ -27,6 +27,7 @@ mod dispatch;
 pub mod layout;
 pub mod pipelines;
 pub mod render;
+pub mod web;
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};

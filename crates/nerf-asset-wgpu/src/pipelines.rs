@@ -9,7 +9,7 @@ use nerf_asset_core::BackendError;
 
 use crate::context::Gpu;
 
-const SOURCE: &str = include_str!("shaders/nerf.wgsl");
+pub(crate) const SOURCE: &str = include_str!("shaders/nerf.wgsl");
 
 /// Private-array sizes the shader is compiled for; a model uses the smallest that fits.
 pub const WIDTH_BUCKETS: [u32; 4] = [64, 128, 256, 512];

@@ -24,7 +24,7 @@ use crate::pipelines::Stage;
 use crate::WgpuModel;
 
 /// Rays per tile: one 1920 x 1080 frame at 1 spp fits in one (when the binding limit allows).
-const MAX_RAYS_PER_TILE: usize = 1 << 21;
+pub(crate) const MAX_RAYS_PER_TILE: usize = 1 << 21;
 
 /// March steps (skips included) a ray may take looking for its next sample within one slot.
 pub const STEPS_PER_SLOT: u32 = 64;
@@ -36,10 +36,10 @@ pub const CPU_ROUND_BUDGET: u32 = 32_768;
 pub const GPU_ROUND_BUDGET: u32 = 1 << 18;
 
 /// Most rounds between two reads of the live-ray counter.
-const MAX_BATCH: u32 = 32;
+pub(crate) const MAX_BATCH: u32 = 32;
 
 /// Words of ray state before the deferred feature sums (`R_FS` in nerf.wgsl).
-const STATE_WORDS: usize = 18;
+pub(crate) const STATE_WORDS: usize = 18;
 
 /// Where the time of a render went.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
