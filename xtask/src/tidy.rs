@@ -149,6 +149,15 @@ const RULES: &[Rule] = &[
         allowed: &[],
         why: FRONT_END_WHY,
     },
+    // The browser front end: `nerf-asset serve`'s HTTP server and the embedded page. A front
+    // end on the facade, one height below the CLI, which runs it as `serve`.
+    Rule {
+        krate: "nerf-asset-web",
+        role: Role::Layer(4),
+        forbidden: FRONT_END_FORBIDDEN,
+        allowed: &[],
+        why: FRONT_END_WHY,
+    },
     // The interactive viewer (future): a front end whose window surface is wgpu's.
     Rule {
         krate: "nerf-asset-view",

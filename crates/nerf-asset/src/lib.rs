@@ -79,6 +79,7 @@ mod choice;
 mod engine;
 mod fault;
 mod file;
+mod frame;
 mod png;
 mod scene;
 
@@ -95,6 +96,7 @@ pub use choice::BackendChoice;
 pub use engine::Engine;
 pub use fault::DeviceFault;
 pub use file::{open, AssetFile};
+pub use frame::{FrameRequest, ResolvedFrame};
 pub use nerf_asset_core::{
     resolve_orbit, Asset, Backend, BackendError, Camera, CameraRequest, CancelToken, Control,
     Conventions, CoreError, Image, Model, OrbitParams, ProgressFn, QueryOutput, RenderOptions,

@@ -13,6 +13,7 @@ mod mesh;
 mod query;
 mod reconstruct;
 mod render;
+mod serve;
 mod synth;
 mod validate;
 
@@ -73,6 +74,8 @@ enum Command {
     Bench(Box<bench::Args>),
     /// Every stage of every asset on two backends against SEMANTICS.md section 14 (exit 1 on any failure).
     Compare(compare::Args),
+    /// Serve an asset (or a directory of them) with the WebGPU viewer page over HTTP.
+    Serve(serve::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<Status> {
@@ -91,5 +94,6 @@ pub fn run(cli: Cli) -> anyhow::Result<Status> {
         Command::Adapters(a) => adapters::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Compare(a) => compare::run(&a),
+        Command::Serve(a) => serve::run(&a),
     }
 }

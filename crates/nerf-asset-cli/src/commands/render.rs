@@ -5,9 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use nerf_asset::{
-    resolve_orbit, Camera, CameraRequest, Control, Image, RenderOptions, RenderStats, Scene,
-};
+use nerf_asset::{CameraRequest, Control, FrameRequest, Image, RenderStats, Scene};
 use nerf_asset_tools::images::{self, BitDepth, FloatImage};
 
 use super::common;
@@ -222,33 +220,25 @@ pub fn run(args: &Args) -> Result<Status> {
         .prepare(asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
 
-    let mut options = RenderOptions::from_asset(asset);
-    options.spp = args.spp;
-    options.distance_skip = !args.no_skip;
-    options.occupancy_skip = !args.no_skip;
-    if let Some(b) = args.background {
-        options.background = b;
-    }
-    if let Some(x) = args.exposure {
-        options.exposure = x;
-    }
-    if let Some(g) = args.gamma {
-        options.gamma = g;
-    }
-    if let Some(t) = args.color_temperature {
-        options.color_temperature = t;
-    }
-    options.depth = args.depth.is_some();
-
-    let mut request = CameraRequest {
-        dist: args.dist,
-        elev: args.elev,
-        azim: args.azim,
-        lookat: args.lookat,
-        fov_deg: Some(args.fov),
-        width: args.width,
-        height: args.height,
-        unclamped: args.unclamped,
+    // The frame request is the facade's: `serve`'s /render resolves the same way.
+    let mut request = FrameRequest {
+        camera: CameraRequest {
+            dist: args.dist,
+            elev: args.elev,
+            azim: args.azim,
+            lookat: args.lookat,
+            fov_deg: Some(args.fov),
+            width: args.width,
+            height: args.height,
+            unclamped: args.unclamped,
+        },
+        background: args.background,
+        exposure: args.exposure,
+        gamma: args.gamma,
+        color_temperature: args.color_temperature,
+        spp: Some(args.spp),
+        no_skip: args.no_skip,
+        depth: args.depth.is_some(),
     };
     let azimuths = match args.turntable {
         None => vec![None],
@@ -275,18 +265,18 @@ pub fn run(args: &Args) -> Result<Status> {
     let mut staged = output::Staged::default();
     for (i, azim) in azimuths.iter().enumerate() {
         if let Some(a) = azim {
-            request.azim = Some(*a);
+            request.camera.azim = Some(*a);
             // The turntable sweeps the range itself: never clamp its azimuths.
-            request.unclamped = true;
+            request.camera.unclamped = true;
         }
-        let (params, warnings) = resolve_orbit(asset, &request);
+        let frame = request.resolve(asset)?;
+        let (camera, options, warnings) = (frame.camera, frame.options, frame.warnings);
         if !warned {
             for w in warnings {
                 eprintln!("warning: {w}");
             }
             warned = true;
         }
-        let camera = Camera::orbit(&params, args.width, args.height);
         let t = Instant::now();
         let done_before = i as u64 * pixels;
         let on_progress = |done: usize, _total: usize| bar.set_position(done_before + done as u64);

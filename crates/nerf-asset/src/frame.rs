@@ -1,0 +1,202 @@
+//! [`FrameRequest`]: a frame asked for by value (camera and tone overrides of the asset's
+//! defaults), resolved against an asset into the [`Camera`] and [`RenderOptions`] to render.
+//! The CLI's `render` flags and the server's `/render` query both go through it, so the same
+//! numbers give the same frame whichever front end asked.
+
+use nerf_asset_core::{
+    resolve_orbit, Asset, Camera, CameraRequest, CoreError, OrbitParams, RenderOptions,
+};
+
+use crate::Error;
+
+/// Overrides of an asset's defaults for one frame; `None` keeps the asset's value.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FrameRequest {
+    /// Orbit overrides, the image size, the field of view and whether to clamp.
+    pub camera: CameraRequest,
+    /// Background R, G, B in [0, 1].
+    pub background: Option<[f32; 3]>,
+    /// Exposure in stops.
+    pub exposure: Option<f32>,
+    /// Gamma (> 0).
+    pub gamma: Option<f32>,
+    /// Colour temperature in kelvin (> 0).
+    pub color_temperature: Option<f32>,
+    /// Samples per pixel (a perfect square; default 1).
+    pub spp: Option<u32>,
+    /// Turn off both skips (the brute-force reference).
+    pub no_skip: bool,
+    /// Also produce the depth.
+    pub depth: bool,
+}
+
+/// A resolved frame: what to render, the orbit actually used and the clamping warnings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedFrame {
+    pub camera: Camera,
+    pub orbit: OrbitParams,
+    pub options: RenderOptions,
+    pub warnings: Vec<String>,
+}
+
+fn bad(option: &'static str, message: String) -> Error {
+    Error::Core(CoreError::Option { option, message })
+}
+
+impl FrameRequest {
+    /// Checks every value (finite, in range), applies the asset's defaults and clamps the
+    /// orbit to the asset's ranges unless `camera.unclamped`.
+    pub fn resolve(&self, asset: &Asset) -> Result<ResolvedFrame, Error> {
+        let c = &self.camera;
+        if c.width == 0 || c.height == 0 {
+            return Err(bad(
+                "size",
+                format!("{} x {} has no pixels", c.width, c.height),
+            ));
+        }
+        for (name, v) in [
+            ("dist", c.dist),
+            ("elev", c.elev),
+            ("azim", c.azim),
+            ("fov", c.fov_deg),
+            ("exposure", self.exposure),
+            ("gamma", self.gamma),
+            ("color_temperature", self.color_temperature),
+        ] {
+            if v.is_some_and(|v| !v.is_finite()) {
+                return Err(bad(name, "is not a finite number".into()));
+            }
+        }
+        if let Some(l) = c.lookat {
+            if l.iter().any(|v| !v.is_finite()) {
+                return Err(bad("lookat", "is not three finite numbers".into()));
+            }
+        }
+        if c.dist.is_some_and(|d| d <= 0.0) {
+            return Err(bad("dist", "must be > 0".into()));
+        }
+        if c.fov_deg.is_some_and(|f| !(f > 0.0 && f < 180.0)) {
+            return Err(bad("fov", "must be in (0, 180) degrees".into()));
+        }
+        if self.gamma.is_some_and(|g| g <= 0.0) {
+            return Err(bad("gamma", "must be > 0".into()));
+        }
+        if self.color_temperature.is_some_and(|t| t <= 0.0) {
+            return Err(bad("color_temperature", "must be > 0".into()));
+        }
+        if let Some(b) = self.background {
+            if b.iter().any(|v| !(0.0..=1.0).contains(v)) {
+                return Err(bad(
+                    "background",
+                    format!("{},{},{} is outside [0, 1]", b[0], b[1], b[2]),
+                ));
+            }
+        }
+        let mut options = RenderOptions::from_asset(asset);
+        if let Some(spp) = self.spp {
+            options.spp = spp;
+        }
+        if options.spp_side().is_none() {
+            return Err(bad(
+                "spp",
+                format!("{} is not a positive perfect square", options.spp),
+            ));
+        }
+        options.distance_skip = !self.no_skip;
+        options.occupancy_skip = !self.no_skip;
+        if let Some(b) = self.background {
+            options.background = b;
+        }
+        if let Some(x) = self.exposure {
+            options.exposure = x;
+        }
+        if let Some(g) = self.gamma {
+            options.gamma = g;
+        }
+        if let Some(t) = self.color_temperature {
+            options.color_temperature = t;
+        }
+        options.depth = self.depth;
+        let (orbit, warnings) = resolve_orbit(asset, c);
+        Ok(ResolvedFrame {
+            camera: Camera::orbit(&orbit, c.width, c.height),
+            orbit,
+            options,
+            warnings,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn asset() -> Asset {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/valid/two-spheres.gltf"
+        );
+        crate::open(path).unwrap().asset().clone()
+    }
+
+    fn request(w: u32, h: u32) -> FrameRequest {
+        FrameRequest {
+            camera: CameraRequest {
+                width: w,
+                height: h,
+                ..Default::default()
+            },
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn defaults_are_the_asset_defaults() {
+        let a = asset();
+        let f = request(32, 16).resolve(&a).unwrap();
+        let (orbit, _) = resolve_orbit(&a, &request(32, 16).camera);
+        assert_eq!(f.camera, Camera::orbit(&orbit, 32, 16));
+        assert_eq!(f.options, RenderOptions::from_asset(&a));
+        assert!(f.warnings.is_empty());
+    }
+
+    #[test]
+    fn overrides_apply_and_the_orbit_is_clamped() {
+        let a = asset();
+        let mut r = request(8, 8);
+        r.camera.dist = Some(1.0e6);
+        r.camera.azim = Some(-90.0);
+        r.exposure = Some(-1.5);
+        r.background = Some([0.0, 0.5, 1.0]);
+        r.no_skip = true;
+        let f = r.resolve(&a).unwrap();
+        assert_eq!(f.orbit.dist, a.camera_dist_minmax()[1]);
+        assert_eq!(f.warnings.len(), 1, "{:?}", f.warnings);
+        assert_eq!(f.orbit.azim, 270.0);
+        assert_eq!(f.options.exposure, -1.5);
+        assert_eq!(f.options.background, [0.0, 0.5, 1.0]);
+        assert!(!f.options.distance_skip && !f.options.occupancy_skip);
+    }
+
+    #[test]
+    fn bad_values_name_the_option() {
+        let a = asset();
+        let cases: Vec<(&str, Box<dyn Fn(&mut FrameRequest)>)> = vec![
+            ("dist", Box::new(|r| r.camera.dist = Some(-1.0))),
+            ("elev", Box::new(|r| r.camera.elev = Some(f32::NAN))),
+            ("gamma", Box::new(|r| r.gamma = Some(0.0))),
+            (
+                "background",
+                Box::new(|r| r.background = Some([2.0, 0.0, 0.0])),
+            ),
+            ("spp", Box::new(|r| r.spp = Some(3))),
+            ("size", Box::new(|r| r.camera.width = 0)),
+        ];
+        for (option, set) in cases {
+            let mut r = request(4, 4);
+            set(&mut r);
+            let e = r.resolve(&a).unwrap_err().to_string();
+            assert!(e.contains(option), "{option}: {e}");
+        }
+    }
+}
