@@ -168,6 +168,7 @@ export class NerfAssetViewer extends HTMLElement {
     const ticket = (this.ticket = (this.ticket || 0) + 1);
     const [W, H] = this.size;
     const w = Math.max(1, Math.round(W * scale)), h = Math.max(1, Math.round(H * scale));
+    this.canvas.style.aspectRatio = `${W} / ${H}`;
     const col = this.colour;
     const t0 = performance.now();
     if (this.mode === "server") return this.drawServer(w, h, col, ticket, scale);

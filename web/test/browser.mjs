@@ -117,6 +117,16 @@ try {
     }
     await page.close();
   }
+  // `--shot-size N`: a larger screenshot of the first fixture for people (docs/web-viewer.png).
+  if (args["shot-size"]) {
+    const page = await gpuCtx.newPage();
+    await page.setViewportSize({ width: 1000, height: Number(args["shot-size"]) + 260 });
+    await page.goto(`${url}viewer/index.html?src=${encodeURIComponent(`/files/${fixtures[0]}`)}&size=${args["shot-size"]}&camera-azim=${CAMERA.azim}&camera-elev=${CAMERA.elev}`);
+    await page.waitForFunction(() => { const v = document.getElementById("viewer"); return v && (v.lastFrame || v.error); }, null, { timeout: 300000 });
+    writeFileSync(join(out, "page-large.png"), await page.screenshot());
+    console.log(`     screenshot: ${join(out, "page-large.png")}`);
+    await page.close();
+  }
   // A hostile asset: an error naming the file and field, not a hang.
   const t0 = Date.now();
   const bad = await openViewer(gpuCtx, `/files/${invalid}`);

@@ -11,6 +11,7 @@
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
 //! drives them.
 
+mod browser;
 mod compare;
 mod fuzz;
 mod gen_fixtures;

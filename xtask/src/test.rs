@@ -149,6 +149,22 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     };
     steps.push(step);
 
+    // The viewer page in headless Chromium (WebGPU on SwiftShader) against the CPU engine.
+    println!("xtask test: browser tests");
+    let step = match crate::compare::tested_cli().and_then(|bin| crate::browser::run(&root, &bin)) {
+        Ok(note) => Step {
+            name: "browser",
+            ok: true,
+            note,
+        },
+        Err(e) => Step {
+            name: "browser",
+            ok: false,
+            note: format!("{e:#}"),
+        },
+    };
+    steps.push(step);
+
     let failed = steps.iter().filter(|s| !s.ok).count();
     println!();
     for s in &steps {

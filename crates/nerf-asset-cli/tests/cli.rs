@@ -1438,3 +1438,14 @@ fn python_reads_the_npz(path: &Path, arrays: &[(String, Vec<u64>, Vec<f32>)]) {
         _ => eprintln!("SKIPPED the numpy check of query's .npz: {python} with numpy not found (set NERF_ASSET_PYTHON)"),
     }
 }
+
+#[test]
+fn serve_refuses_a_missing_path_and_a_taken_port_in_one_line() {
+    let out = run(["serve", "no/such/dir", "--port", "0"]);
+    assert_one_line_failure(&out, 2, "no/such/dir");
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port().to_string();
+    let valid = fixture("valid");
+    let out = run(["serve", valid.to_str().unwrap(), "--port", &port]);
+    assert_one_line_failure(&out, 2, &format!("127.0.0.1:{port}"));
+}

@@ -1,7 +1,7 @@
 //! Request handling: method and size checks, then one function per route.
 
 use nerf_asset::{CameraRequest, FrameRequest};
-use percent_encoding::{percent_decode_str, utf8_percent_encode, NON_ALPHANUMERIC};
+use percent_encoding::{percent_decode_str, utf8_percent_encode, AsciiSet, NON_ALPHANUMERIC};
 use tiny_http::{Header, Method, Request, Response};
 
 use crate::render::Renderer;
@@ -35,9 +35,16 @@ fn refused(r: Refusal) -> Reply {
     }
 }
 
-/// Percent-encodes everything but ASCII letters and digits.
+/// Everything but RFC 3986's unreserved characters (letters, digits, `-._~`).
+const COMPONENT: &AsciiSet = &NON_ALPHANUMERIC
+    .remove(b'-')
+    .remove(b'.')
+    .remove(b'_')
+    .remove(b'~');
+
+/// Percent-encodes one path or query component.
 pub fn encode(s: &str) -> String {
-    utf8_percent_encode(s, NON_ALPHANUMERIC).to_string()
+    utf8_percent_encode(s, COMPONENT).to_string()
 }
 
 /// HTML-escapes text and attribute values.

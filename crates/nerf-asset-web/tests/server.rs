@@ -36,7 +36,8 @@ fn raw(server: &Server, request: &[u8]) -> (u16, Vec<u8>) {
 fn get(server: &Server, target: &str) -> (u16, Vec<u8>) {
     raw(
         server,
-        format!("GET {target} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes(),
+        // HTTP/1.0: the response is not chunked, so the body is the bytes after the headers.
+        format!("GET {target} HTTP/1.0\r\nHost: x\r\n\r\n").as_bytes(),
     )
 }
 
@@ -64,7 +65,10 @@ fn traversal_and_malformed_requests_are_refused_and_serving_goes_on() {
     let ok = |s: &Server| {
         let (status, body) = get(s, "/files/sphere.gltf");
         assert_eq!(status, 200);
-        assert_eq!(body, std::fs::read(root.join("sphere.gltf")).unwrap());
+        assert!(
+            body == std::fs::read(root.join("sphere.gltf")).unwrap(),
+            "/files/sphere.gltf is not the file"
+        );
     };
     ok(&server);
     let attempts = [
@@ -108,12 +112,12 @@ fn traversal_and_malformed_requests_are_refused_and_serving_goes_on() {
     assert_eq!(get(&server, &long).0, 414);
     let (post, _) = raw(
         &server,
-        b"POST /files/sphere.gltf HTTP/1.1\r\nHost: x\r\nContent-Length: 3\r\nConnection: close\r\n\r\nabc",
+        b"POST /files/sphere.gltf HTTP/1.0\r\nHost: x\r\nContent-Length: 3\r\n\r\nabc",
     );
     assert_eq!(post, 405);
     let (body, _) = raw(
         &server,
-        b"GET /files/sphere.gltf HTTP/1.1\r\nHost: x\r\nContent-Length: 3\r\nConnection: close\r\n\r\nabc",
+        b"GET /files/sphere.gltf HTTP/1.0\r\nHost: x\r\nContent-Length: 3\r\n\r\nabc",
     );
     assert_eq!(body, 413);
     let (garbage, _) = raw(&server, b"\x00\x01 nonsense\r\n\r\n");
@@ -180,7 +184,10 @@ fn render_endpoint_is_the_engines_frame_and_the_index_lists_thumbnails() {
         1,
         "one cached thumbnail, outside the served tree"
     );
-    assert_eq!(get(&server, "/thumb/sphere.gltf").1, thumb);
+    assert!(
+        get(&server, "/thumb/sphere.gltf").1 == thumb,
+        "the cached thumbnail differs"
+    );
     let (status, page) = get(&server, "/viewer/index.html");
     assert_eq!(status, 200);
     assert!(String::from_utf8_lossy(&page).contains("nerf-asset-viewer"));
