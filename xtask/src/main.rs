@@ -6,11 +6,13 @@
 //! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
 //! - `fuzz --seconds N [--target T]`: each cargo-fuzz target for N seconds, seeded from fixtures/;
 //! - `python`: the Python stage of `test` alone (venv under target/py, wheel, pytest, Ray);
+//! - `web [--check]`: `web/gen/`, the browser page's WGSL, layouts and codes from the Rust crates;
 //! - `tidy`: the crate layering of ARCHITECTURE.md, read from every Cargo.toml (also a test);
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
 //! drives them.
 
+mod browser;
 mod compare;
 mod fuzz;
 mod gen_fixtures;
@@ -18,6 +20,7 @@ mod python;
 mod test;
 mod test_log;
 mod tidy;
+mod web;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -45,6 +48,8 @@ enum Task {
     Fuzz(fuzz::Args),
     /// The crate layering of ARCHITECTURE.md, checked on every workspace Cargo.toml.
     Tidy(tidy::Args),
+    /// web/gen/: the WGSL, uniform layouts and enum codes the browser page imports.
+    Web(web::Args),
 }
 
 /// The workspace root (the xtask lives one level below it).
@@ -72,6 +77,7 @@ fn main() -> ExitCode {
                 ExitCode::from(1)
             })
         }
+        Task::Web(a) => web::run(&a),
     };
     match result {
         Ok(code) => code,

@@ -88,6 +88,18 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         },
     });
 
+    println!("xtask test: checking web/gen");
+    let web_ok = crate::web::check(&root)?;
+    steps.push(Step {
+        name: "web/gen",
+        ok: web_ok,
+        note: if web_ok {
+            "up to date".into()
+        } else {
+            "stale: run `cargo xtask web` and commit".into()
+        },
+    });
+
     println!("xtask test: cargo test --workspace");
     let log = crate::test_log::TestLog::create(&root)?;
     let mut cmd = Command::new(cargo());
@@ -169,6 +181,22 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         ok,
         note,
     });
+
+    // The viewer page in headless Chromium (WebGPU on SwiftShader) against the CPU engine.
+    println!("xtask test: browser tests");
+    let step = match crate::compare::tested_cli().and_then(|bin| crate::browser::run(&root, &bin)) {
+        Ok(note) => Step {
+            name: "browser",
+            ok: true,
+            note,
+        },
+        Err(e) => Step {
+            name: "browser",
+            ok: false,
+            note: format!("{e:#}"),
+        },
+    };
+    steps.push(step);
 
     let failed = steps.iter().filter(|s| !s.ok).count();
     println!();

@@ -9,7 +9,7 @@ use nerf_asset_core::BackendError;
 
 use crate::context::Gpu;
 
-const SOURCE: &str = include_str!("shaders/nerf.wgsl");
+pub(crate) const SOURCE: &str = include_str!("shaders/nerf.wgsl");
 
 /// The WGSL module for one width bucket: `MAXW` and the Rust-side constants substituted.
 pub fn source(width: u32) -> String {
