@@ -5,7 +5,8 @@
 //!
 //! What it is for: [`open`] (an [`AssetFile`]), [`Engine`] (the backend chosen by
 //! [`BackendChoice`]: `cpu`, `wgpu` or `auto`), [`Scene`] (an asset prepared on an engine),
-//! [`Control`] (a [`CancelToken`] and a progress callback for long work), [`save_png`], and
+//! [`Control`] (a [`CancelToken`] and a progress callback for long work), [`CameraRanges`]
+//! (the orbit clamping every viewer shares), [`save_png`], and
 //! re-exports of the format and core crates and both backends. What it is not: file formats
 //! beyond opening and PNG output (see [`format`]), conventions and reference semantics (see
 //! [`core`]), kernels (see [`cpu`], [`wgpu`]), or the table formats, bakes and reports of
@@ -79,6 +80,7 @@ mod choice;
 mod engine;
 mod fault;
 mod file;
+mod orbit;
 mod png;
 mod scene;
 
@@ -95,6 +97,7 @@ pub use choice::BackendChoice;
 pub use engine::Engine;
 pub use fault::DeviceFault;
 pub use file::{open, AssetFile};
+pub use orbit::{CameraRanges, UNCLAMPED_ELEV_LIMIT};
 pub use nerf_asset_core::{
     resolve_orbit, Asset, Backend, BackendError, Camera, CameraRequest, CancelToken, Control,
     Conventions, CoreError, Image, Model, OrbitParams, ProgressFn, QueryOutput, RenderOptions,

@@ -8,6 +8,7 @@ use nerf_asset_core::{
 
 use crate::any::{AnyBackend, AnyModel, BackendKind};
 use crate::engine::{fallback_note, Engine};
+use crate::orbit::CameraRanges;
 use crate::Error;
 
 /// An asset prepared on an engine's backend. Every operation takes `&mut self` because under
@@ -17,6 +18,7 @@ pub struct Scene {
     prepared: AnyModel,
     model: Model,
     orbit: OrbitParams,
+    ranges: CameraRanges,
     options: RenderOptions,
 }
 
@@ -46,6 +48,7 @@ impl Scene {
             prepared,
             model,
             orbit,
+            ranges: CameraRanges::of(asset),
             options: RenderOptions::from_asset(asset),
         })
     }
@@ -81,6 +84,11 @@ impl Scene {
     /// The asset's default orbit (its `camera_*` values, 50 degree field of view).
     pub fn default_orbit(&self) -> OrbitParams {
         self.orbit
+    }
+
+    /// The ranges the asset lets a viewer orbit in (its `camera_*_minmax`).
+    pub fn camera_ranges(&self) -> CameraRanges {
+        self.ranges
     }
 
     /// The camera at the asset's default orbit for a `width x height` image.
