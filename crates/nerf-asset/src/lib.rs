@@ -97,13 +97,13 @@ pub use choice::BackendChoice;
 pub use engine::Engine;
 pub use fault::DeviceFault;
 pub use file::{open, AssetFile};
-pub use orbit::{CameraRanges, UNCLAMPED_ELEV_LIMIT};
 pub use nerf_asset_core::{
     resolve_orbit, Asset, Backend, BackendError, Camera, CameraRequest, CancelToken, Control,
     Conventions, CoreError, Image, Model, OrbitParams, ProgressFn, QueryOutput, RenderOptions,
     RenderStats,
 };
 pub use nerf_asset_format::{FormatError, Limits};
+pub use orbit::{CameraRanges, UNCLAMPED_ELEV_LIMIT};
 pub use png::{encode_png, quantize16, quantize8, save_png, BitDepth, FloatImage, PngError};
 pub use scene::Scene;
 

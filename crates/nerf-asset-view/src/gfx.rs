@@ -1,0 +1,160 @@
+//! The window's surface: a wgpu device presenting to the winit window, and egui painted on
+//! it. The 3D view is an egui texture (the engine's image, uploaded), so the view, the panel
+//! and the overlays are one egui frame.
+
+use std::sync::Arc;
+
+use winit::window::Window;
+
+use crate::ViewError;
+
+pub struct Gfx {
+    pub window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    config: wgpu::SurfaceConfiguration,
+    renderer: egui_wgpu::Renderer,
+    pub egui: egui::Context,
+    pub state: egui_winit::State,
+}
+
+impl Gfx {
+    pub fn new(window: Arc<Window>) -> Result<Gfx, ViewError> {
+        let err = |what: &str, e: &dyn std::fmt::Display| ViewError::Window(format!("{what}: {e}"));
+        // WGPU_BACKEND and friends choose the API (under Xvfb: vulkan on lavapipe).
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let surface = instance
+            .create_surface(window.clone())
+            .map_err(|e| err("creating the window surface", &e))?;
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::LowPower,
+            force_fallback_adapter: false,
+            compatible_surface: Some(&surface),
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| err("no GPU adapter can present to this window", &e))?;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("nerf-asset-view surface"),
+            ..Default::default()
+        }))
+        .map_err(|e| err("request_device for the window", &e))?;
+        let size = window.inner_size();
+        let mut config = surface
+            .get_default_config(&adapter, size.width.max(1), size.height.max(1))
+            .ok_or_else(|| ViewError::Window("the adapter cannot present to this window".into()))?;
+        let caps = surface.get_capabilities(&adapter);
+        // egui blends in gamma space and wants a non-sRGB framebuffer.
+        config.format = egui_wgpu::preferred_framebuffer_format(&caps.formats)
+            .map_err(|e| err("no framebuffer format egui can paint on", &e))?;
+        config.present_mode = wgpu::PresentMode::AutoVsync;
+        surface.configure(&device, &config);
+        let renderer = egui_wgpu::Renderer::new(&device, config.format, Default::default());
+        let egui = egui::Context::default();
+        let state = egui_winit::State::new(
+            egui.clone(),
+            egui::ViewportId::ROOT,
+            &*window,
+            Some(window.scale_factor() as f32),
+            None,
+            Some(device.limits().max_texture_dimension_2d as usize),
+        );
+        Ok(Gfx {
+            window,
+            surface,
+            device,
+            queue,
+            config,
+            renderer,
+            egui,
+            state,
+        })
+    }
+
+    /// The view's size in physical pixels.
+    pub fn size(&self) -> (u32, u32) {
+        (self.config.width, self.config.height)
+    }
+
+    pub fn resize(&mut self, width: u32, height: u32) {
+        if width == 0 || height == 0 {
+            return;
+        }
+        self.config.width = width;
+        self.config.height = height;
+        self.surface.configure(&self.device, &self.config);
+    }
+
+    /// Paints one egui frame; returns whether it reached the screen.
+    pub fn paint(&mut self, mut output: egui::FullOutput) -> bool {
+        self.state
+            .handle_platform_output(&self.window, std::mem::take(&mut output.platform_output));
+        let mut delta = std::mem::take(&mut output.textures_delta);
+        for (id, deltas) in &delta.set {
+            for d in deltas {
+                self.renderer
+                    .update_texture(&self.device, &self.queue, *id, d);
+            }
+        }
+        let jobs = self
+            .egui
+            .tessellate(std::mem::take(&mut output.shapes), output.pixels_per_point);
+        let shown = self.present(&jobs, output.pixels_per_point);
+        for id in &delta.free {
+            self.renderer.free_texture(id);
+        }
+        // Every delta has been applied above (egui checks that on drop).
+        delta.clear();
+        shown
+    }
+
+    fn present(&mut self, jobs: &[egui::ClippedPrimitive], ppp: f32) -> bool {
+        let frame = match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(f)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                self.surface.configure(&self.device, &self.config);
+                return false;
+            }
+            _ => return false,
+        };
+        let view = frame
+            .texture
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        let screen = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: [self.config.width, self.config.height],
+            pixels_per_point: ppp,
+        };
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        let extra =
+            self.renderer
+                .update_buffers(&self.device, &self.queue, &mut encoder, jobs, &screen);
+        {
+            let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("nerf-asset-view"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            self.renderer
+                .render(&mut pass.forget_lifetime(), jobs, &screen);
+        }
+        self.queue
+            .submit(extra.into_iter().chain([encoder.finish()]));
+        self.queue.present(frame);
+        true
+    }
+}

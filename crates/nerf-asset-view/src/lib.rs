@@ -1,0 +1,80 @@
+//! `nerf-asset-view`: the interactive viewer behind `nerf-asset view` — a winit window with a
+//! wgpu surface and an egui panel, showing one asset from its default camera, orbiting within
+//! the asset's camera ranges, rendering progressively (a reduced resolution while the camera
+//! moves, refined to full resolution and the chosen spp when it rests), scriptable
+//! (`--script`) and measurable (`--stats`).
+//!
+//! What it is for: [`run`] with [`ViewOptions`]; the pure parts are public for tests and
+//! other viewers: [`controller`] (orbit camera state), [`scheduler`] (what to render next),
+//! [`script`] and [`stats`]. What it is not: an engine — rendering, clamping rules and the
+//! camera model are the facade's (`nerf-asset`); this crate names wgpu only for its window
+//! surface. Both backends' frames reach the window as an uploaded texture (the wgpu backend
+//! reads its image back first).
+
+mod app;
+pub mod controller;
+mod gfx;
+mod keys;
+pub mod scheduler;
+pub mod script;
+pub mod stats;
+mod worker;
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use nerf_asset::{BackendChoice, CameraRequest, Conventions};
+
+pub use keys::Key;
+
+/// Everything `nerf-asset view` passes in.
+#[derive(Debug, Clone)]
+pub struct ViewOptions {
+    pub file: PathBuf,
+    pub backend: BackendChoice,
+    /// glTF node index of the extension node to show (default: the first).
+    pub node: Option<usize>,
+    pub conventions: Conventions,
+    /// The starting camera, as `render`'s flags give it; `width`/`height` are the window's
+    /// inner size in physical pixels.
+    pub camera: CameraRequest,
+    /// Render overrides, as `render`'s flags (None: the asset's).
+    pub spp: u32,
+    pub skips: bool,
+    pub background: Option<[f32; 3]>,
+    pub exposure: Option<f32>,
+    pub gamma: Option<f32>,
+    pub color_temperature: Option<f32>,
+    /// The frame time to hold while the camera moves.
+    pub target: Duration,
+    pub script: Option<PathBuf>,
+    pub stats: Option<PathBuf>,
+    /// Closes the window once cancelled (a Ctrl-C handler).
+    pub quit: Option<nerf_asset::CancelToken>,
+}
+
+/// Errors of the viewer; each names the file or setting at fault.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ViewError {
+    #[error(transparent)]
+    Engine(#[from] nerf_asset::Error),
+    #[error("{}: {message}", path.display())]
+    Script { path: PathBuf, message: String },
+    #[error("window: {0}")]
+    Window(String),
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The script ran but something it asked for failed (a capture, a render).
+    #[error("script: {0}")]
+    Failed(String),
+}
+
+/// Opens the window and runs until it is closed (or the script ends).
+pub fn run(options: ViewOptions) -> Result<(), ViewError> {
+    app::run(options)
+}

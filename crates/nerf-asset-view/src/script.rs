@@ -1,0 +1,183 @@
+//! `--script FILE.json`: a list of events run against the real window, then exit.
+//!
+//! ```json
+//! [{"drag": [40, 0]}, {"scroll": 2}, {"key": "r"}, {"set": {"exposure": 1.0}},
+//!  {"wait": "converged"}, {"capture": "out.png"}]
+//! ```
+//! Paths are relative to the script's folder.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::ViewError;
+
+/// One scripted event.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Event {
+    /// A left-drag by (dx, dy) pixels (orbit).
+    Drag([f32; 2]),
+    /// A middle-drag by (dx, dy) pixels (pan).
+    Pan([f32; 2]),
+    /// Wheel steps, positive closer.
+    Scroll(f32),
+    /// A key: `r`, `s`, `f`, `q` or `escape`.
+    Key(String),
+    /// Panel values by name (see [`Settings`]).
+    Set(Settings),
+    /// Wait until `converged` (the view refined to the chosen spp) or `reload` (the file
+    /// changed on disk and was reloaded, or failed to).
+    Wait(Wait),
+    /// Write the 3D view (converged first) as a PNG, as `render` writes it.
+    Capture(PathBuf),
+    /// Open a file as if it were dropped on the window.
+    Drop(PathBuf),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Wait {
+    Converged,
+    Reload,
+}
+
+/// The panel's values a script can set; absent ones stay as they are.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settings {
+    pub exposure: Option<f32>,
+    pub gamma: Option<f32>,
+    pub color_temperature: Option<f32>,
+    pub background: Option<[f32; 3]>,
+    pub fov: Option<f32>,
+    pub skips: Option<bool>,
+    pub spp: Option<u32>,
+    /// `cpu` or `wgpu`.
+    pub backend: Option<String>,
+    /// glTF node index of the extension node to show.
+    pub node: Option<usize>,
+    pub dist: Option<f32>,
+    pub elev: Option<f32>,
+    pub azim: Option<f32>,
+    pub lookat: Option<[f32; 3]>,
+    pub wireframe: Option<bool>,
+}
+
+/// A parsed script, paths resolved against its folder.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Script {
+    pub events: Vec<Event>,
+}
+
+impl Script {
+    pub fn read(path: &Path) -> Result<Script, ViewError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ViewError::Script {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let dir = path.parent().unwrap_or(Path::new(""));
+        Script::parse(&text, dir).map_err(|message| ViewError::Script {
+            path: path.to_path_buf(),
+            message,
+        })
+    }
+
+    /// Parses `text`; relative paths are taken from `dir`.
+    pub fn parse(text: &str, dir: &Path) -> Result<Script, String> {
+        let mut events: Vec<Event> = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        for (i, e) in events.iter_mut().enumerate() {
+            match e {
+                Event::Capture(p) | Event::Drop(p) => *p = dir.join(&*p),
+                Event::Key(k) => {
+                    if crate::keys::Key::parse(k).is_none() {
+                        return Err(format!("[{i}].key: {k:?} is not one of r, s, f, q, escape"));
+                    }
+                }
+                Event::Set(s) => s.check().map_err(|m| format!("[{i}].set.{m}"))?,
+                _ => {}
+            }
+        }
+        Ok(Script { events })
+    }
+}
+
+impl Settings {
+    /// The ranges `render`'s flags accept.
+    fn check(&self) -> Result<(), String> {
+        let finite = |name: &str, v: Option<f32>| match v {
+            Some(v) if !v.is_finite() => Err(format!("{name}: {v} is not finite")),
+            _ => Ok(()),
+        };
+        finite("exposure", self.exposure)?;
+        finite("elev", self.elev)?;
+        finite("azim", self.azim)?;
+        if self.gamma.is_some_and(|g| !(g > 0.0 && g.is_finite())) {
+            return Err("gamma: must be > 0".into());
+        }
+        if self
+            .color_temperature
+            .is_some_and(|t| !(t > 0.0 && t.is_finite()))
+        {
+            return Err("color_temperature: must be > 0".into());
+        }
+        if self.dist.is_some_and(|d| !(d > 0.0 && d.is_finite())) {
+            return Err("dist: must be > 0".into());
+        }
+        if self.fov.is_some_and(|f| !(f > 0.0 && f < 180.0)) {
+            return Err("fov: must be in (0, 180) degrees".into());
+        }
+        if let Some(spp) = self.spp {
+            let n = (spp as f64).sqrt().round() as u32;
+            if spp == 0 || n * n != spp {
+                return Err(format!("spp: {spp} is not a perfect square (1, 4, 9, ...)"));
+            }
+        }
+        if let Some(b) = &self.backend {
+            if b != "cpu" && b != "wgpu" {
+                return Err(format!("backend: {b:?} is not cpu or wgpu"));
+            }
+        }
+        if self
+            .background
+            .is_some_and(|b| b.iter().any(|c| !(0.0..=1.0).contains(c)))
+        {
+            return Err("background: a channel is outside [0, 1]".into());
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_every_event_and_resolves_paths() {
+        let text = r#"[{"drag": [3, -4]}, {"pan": [1, 2]}, {"scroll": -1.5}, {"key": "r"},
+            {"set": {"exposure": 1.0, "spp": 4, "backend": "wgpu"}}, {"wait": "converged"},
+            {"wait": "reload"}, {"capture": "a.png"}, {"drop": "/abs/b.gltf"}]"#;
+        let s = Script::parse(text, Path::new("/tmp/x")).unwrap();
+        assert_eq!(s.events.len(), 9);
+        assert_eq!(s.events[0], Event::Drag([3.0, -4.0]));
+        assert_eq!(s.events[7], Event::Capture("/tmp/x/a.png".into()));
+        assert_eq!(s.events[8], Event::Drop("/abs/b.gltf".into()));
+        match &s.events[4] {
+            Event::Set(set) => assert_eq!((set.exposure, set.spp), (Some(1.0), Some(4))),
+            e => panic!("{e:?}"),
+        }
+    }
+
+    #[test]
+    fn bad_events_name_the_index_and_field() {
+        let dir = Path::new(".");
+        let e = Script::parse(r#"[{"key": "r"}, {"key": "x"}]"#, dir).unwrap_err();
+        assert!(e.starts_with("[1].key"), "{e}");
+        let e = Script::parse(r#"[{"set": {"spp": 3}}]"#, dir).unwrap_err();
+        assert!(e.starts_with("[0].set.spp"), "{e}");
+        let e = Script::parse(r#"[{"set": {"exposre": 1}}]"#, dir).unwrap_err();
+        assert!(e.contains("exposre"), "{e}");
+        let e = Script::parse(r#"[{"wait": "forever"}]"#, dir).unwrap_err();
+        assert!(e.contains("forever"), "{e}");
+    }
+}
