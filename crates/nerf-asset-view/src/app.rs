@@ -642,6 +642,8 @@ impl App {
                 Event::Capture(path) => self.write_screenshot(&path, true),
                 Event::Drop(path) => self.open(path, Opening::Replace),
             }
+            // Start the frame this event asked for; the next event waits for it.
+            self.pump();
         }
     }
 

@@ -15,6 +15,7 @@ mod reconstruct;
 mod render;
 mod synth;
 mod validate;
+mod view;
 
 use clap::{Parser, Subcommand};
 
@@ -73,6 +74,9 @@ enum Command {
     Bench(Box<bench::Args>),
     /// Every stage of every asset on two backends against SEMANTICS.md section 14 (exit 1 on any failure).
     Compare(compare::Args),
+    /// An interactive window: orbit, zoom and pan within the asset's ranges, refining when
+    /// the camera rests; scriptable (--script) and measurable (--stats).
+    View(Box<view::Args>),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<Status> {
@@ -91,5 +95,6 @@ pub fn run(cli: Cli) -> anyhow::Result<Status> {
         Command::Adapters(a) => adapters::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Compare(a) => compare::run(&a),
+        Command::View(a) => view::run(&a),
     }
 }
