@@ -3,8 +3,10 @@
 //! - `gen-fixtures [--check] [--full]`: the committed fixtures under `fixtures/` (deterministic);
 //! - `compare [--fixtures DIR] [--out DIR] [--backend-a cpu --backend-b wgpu]`: the stage-by-stage
 //!   backend comparison, run through the CLI's `compare` command;
-//! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
+//! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare,
+//!   the viewer under Xvfb);
 //! - `fuzz --seconds N [--target T]`: each cargo-fuzz target for N seconds, seeded from fixtures/;
+//! - `view-test`: the viewer stage of `test` alone;
 //! - `tidy`: the crate layering of ARCHITECTURE.md, read from every Cargo.toml (also a test);
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
@@ -15,6 +17,7 @@ mod fuzz;
 mod gen_fixtures;
 mod test;
 mod tidy;
+mod view_test;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,6 +43,8 @@ enum Task {
     Fuzz(fuzz::Args),
     /// The crate layering of ARCHITECTURE.md, checked on every workspace Cargo.toml.
     Tidy(tidy::Args),
+    /// Only the viewer stage of `test`: `nerf-asset view --script` under Xvfb.
+    ViewTest,
 }
 
 /// The workspace root (the xtask lives one level below it).
@@ -58,6 +63,7 @@ fn main() -> ExitCode {
         Task::Test(a) => test::run(&a),
         Task::Fuzz(a) => fuzz::run(&a),
         Task::Tidy(a) => tidy::run(&a),
+        Task::ViewTest => view_test::task(),
     };
     match result {
         Ok(code) => code,

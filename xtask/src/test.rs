@@ -1,6 +1,6 @@
 //! `cargo xtask test`: the README test command. Checks and (as root) installs what cargo cannot,
-//! checks the committed fixtures, runs `cargo test --workspace`, then the backend comparison,
-//! and ends with one summary line.
+//! checks the committed fixtures, runs `cargo test --workspace`, then the backend comparison
+//! and the viewer under Xvfb, and ends with one summary line.
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -137,6 +137,23 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     };
     steps.push(step);
 
+    println!("xtask test: nerf-asset view under Xvfb");
+    steps.push(match crate::compare::tested_cli() {
+        Ok(bin) => {
+            let o = crate::view_test::run(&root, &bin);
+            Step {
+                name: "view",
+                ok: o.ok,
+                note: o.note,
+            }
+        }
+        Err(e) => Step {
+            name: "view",
+            ok: false,
+            note: format!("{e:#}"),
+        },
+    });
+
     let failed = steps.iter().filter(|s| !s.ok).count();
     println!();
     for s in &steps {
@@ -185,7 +202,7 @@ fn run_tests(mut cmd: Command) -> Result<(bool, Totals)> {
     Ok((status.success() && totals.failed == 0, totals))
 }
 
-fn is_root() -> bool {
+pub(crate) fn is_root() -> bool {
     Command::new("id")
         .arg("-u")
         .output()
@@ -193,7 +210,7 @@ fn is_root() -> bool {
         .unwrap_or(false)
 }
 
-fn have(program: &str) -> bool {
+pub(crate) fn have(program: &str) -> bool {
     Command::new("sh")
         .args(["-c", &format!("command -v {program} >/dev/null 2>&1")])
         .status()
