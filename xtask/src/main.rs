@@ -3,10 +3,12 @@
 //! - `gen-fixtures [--check] [--full]`: the committed fixtures under `fixtures/` (deterministic);
 //! - `compare [--fixtures DIR] [--out DIR] [--backend-a cpu --backend-b wgpu]`: the stage-by-stage
 //!   backend comparison, run through the CLI's `compare` command;
-//! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare);
+//! - `test`: the README test command (prerequisites, fixture check, workspace tests, compare,
+//!   the viewer under Xvfb);
 //! - `fuzz --seconds N [--target T]`: each cargo-fuzz target for N seconds, seeded from fixtures/;
 //! - `python`: the Python stage of `test` alone (venv under target/py, wheel, pytest, Ray);
 //! - `web [--check]`: `web/gen/`, the browser page's WGSL, layouts and codes from the Rust crates;
+//! - `view-test`: the viewer stage of `test` alone;
 //! - `tidy`: the crate layering of ARCHITECTURE.md, read from every Cargo.toml (also a test);
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
@@ -21,6 +23,7 @@ mod test;
 mod test_log;
 mod tidy;
 mod web;
+mod view_test;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -50,6 +53,8 @@ enum Task {
     Tidy(tidy::Args),
     /// web/gen/: the WGSL, uniform layouts and enum codes the browser page imports.
     Web(web::Args),
+    /// Only the viewer stage of `test`: `nerf-asset view --script` under Xvfb.
+    ViewTest,
 }
 
 /// The workspace root (the xtask lives one level below it).
@@ -78,6 +83,7 @@ fn main() -> ExitCode {
             })
         }
         Task::Web(a) => web::run(&a),
+        Task::ViewTest => view_test::task(),
     };
     match result {
         Ok(code) => code,

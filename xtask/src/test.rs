@@ -1,6 +1,6 @@
 //! `cargo xtask test`: the README test command. Checks and (as root) installs what cargo cannot,
-//! checks the committed fixtures, runs `cargo test --workspace`, then the backend comparison,
-//! and ends with one summary line.
+//! checks the committed fixtures, runs `cargo test --workspace`, then the backend comparison
+//! and the viewer under Xvfb, and ends with one summary line.
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -197,6 +197,23 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         },
     };
     steps.push(step);
+
+    println!("xtask test: nerf-asset view under Xvfb");
+    steps.push(match crate::compare::tested_cli() {
+        Ok(bin) => {
+            let o = crate::view_test::run(&root, &bin);
+            Step {
+                name: "view",
+                ok: o.ok,
+                note: o.note,
+            }
+        }
+        Err(e) => Step {
+            name: "view",
+            ok: false,
+            note: format!("{e:#}"),
+        },
+    });
 
     let failed = steps.iter().filter(|s| !s.ok).count();
     println!();

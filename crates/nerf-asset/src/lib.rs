@@ -5,7 +5,8 @@
 //!
 //! What it is for: [`open`] (an [`AssetFile`]), [`Engine`] (the backend chosen by
 //! [`BackendChoice`]: `cpu`, `wgpu` or `auto`), [`Scene`] (an asset prepared on an engine),
-//! [`Control`] (a [`CancelToken`] and a progress callback for long work), [`save_png`], and
+//! [`Control`] (a [`CancelToken`] and a progress callback for long work), [`CameraRanges`]
+//! (the orbit clamping every viewer shares), [`save_png`], and
 //! re-exports of the format and core crates and both backends. What it is not: file formats
 //! beyond opening and PNG output (see [`format`]), conventions and reference semantics (see
 //! [`core`]), kernels (see [`cpu`], [`wgpu`]), or the table formats, bakes and reports of
@@ -80,6 +81,7 @@ mod engine;
 mod fault;
 mod file;
 mod frame;
+mod orbit;
 mod png;
 mod scene;
 
@@ -103,6 +105,7 @@ pub use nerf_asset_core::{
     RenderStats,
 };
 pub use nerf_asset_format::{FormatError, Limits};
+pub use orbit::{CameraRanges, UNCLAMPED_ELEV_LIMIT};
 pub use png::{encode_png, quantize16, quantize8, save_png, BitDepth, FloatImage, PngError};
 pub use scene::Scene;
 

@@ -16,6 +16,7 @@ mod render;
 mod serve;
 mod synth;
 mod validate;
+mod view;
 
 use clap::{Parser, Subcommand};
 
@@ -76,6 +77,9 @@ enum Command {
     Compare(compare::Args),
     /// Serve an asset (or a directory of them) with the WebGPU viewer page over HTTP.
     Serve(serve::Args),
+    /// An interactive window: orbit, zoom and pan within the asset's ranges, refining when
+    /// the camera rests; scriptable (--script) and measurable (--stats).
+    View(Box<view::Args>),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<Status> {
@@ -95,5 +99,6 @@ pub fn run(cli: Cli) -> anyhow::Result<Status> {
         Command::Bench(a) => bench::run(&a),
         Command::Compare(a) => compare::run(&a),
         Command::Serve(a) => serve::run(&a),
+        Command::View(a) => view::run(&a),
     }
 }
