@@ -45,7 +45,14 @@ pub fn run(root: &Path, cli: &Path) -> Result<String> {
     let stdout = server.stdout.take().context("server stdout")?;
     let server = Killed(server);
     let mut first = String::new();
-    BufReader::new(stdout).read_line(&mut first)?;
+    let mut reader = BufReader::new(stdout);
+    reader.read_line(&mut first)?;
+    // Keep draining: a closed pipe would end the server at its next line of output.
+    std::thread::spawn(move || {
+        for line in reader.lines().map_while(Result::ok) {
+            println!("  [serve] {line}");
+        }
+    });
     let Some(url) = first
         .split_whitespace()
         .last()

@@ -107,7 +107,7 @@ impl Server {
         })?;
         let http = Arc::new(http);
         let stopping = Arc::new(AtomicBool::new(false));
-        let state = Arc::new(render::Renderer::new());
+        let state = Arc::new(render::Renderer::default());
         let workers = (0..config.workers.max(1))
             .map(|_| {
                 let (http, stopping, site, state) =

@@ -39,17 +39,12 @@ fn stamp(path: &Path) -> Result<Stamp, String> {
 }
 
 /// The engine's scenes, one render at a time (the CPU backend uses every core already).
+#[derive(Default)]
 pub struct Renderer {
     scenes: Mutex<HashMap<PathBuf, Prepared>>,
 }
 
 impl Renderer {
-    pub fn new() -> Renderer {
-        Renderer {
-            scenes: Mutex::new(HashMap::new()),
-        }
-    }
-
     /// Renders `request` of the asset at `path` to PNG bytes (8-bit RGB).
     /// `Err` is a message for the client: the file (name relative to PATH) and the field.
     pub fn frame(
