@@ -235,6 +235,7 @@ fn every_skewed_backend_fails_the_differential_suite_and_compare() {
         o: &o,
         name: "skew-sphere",
         min_content: MIN_CONTENT,
+        reject_empty: false,
     };
     let copts = CompareOptions {
         points: 300,

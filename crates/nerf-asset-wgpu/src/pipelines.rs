@@ -47,7 +47,7 @@ impl Stage {
             Stage::View => "view",
             Stage::DensityNodes => "density_nodes",
             Stage::Occupancy => "occupancy",
-            Stage::Distance => "distance",
+            Stage::Distance => "distance_probe",
             Stage::RayInit => "ray_init",
             Stage::RayMarch => "ray_march",
             Stage::RayFinish => "ray_finish",
