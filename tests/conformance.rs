@@ -393,9 +393,12 @@ pub fn distance_matches_the_grid_rule<B: Backend>(b: &B) {
                 )
             })
             .collect();
+        let (lo, hi) = want
+            .iter()
+            .fold((f32::MAX, 0.0f32), |(l, h), &d| (l.min(d), h.max(d)));
         assert!(
-            want.iter().any(|&d| d == 0.0) && want.iter().any(|&d| d > 0.0),
-            "the test grid must have both occupied and free space"
+            hi > 0.0 && lo < 0.5 * hi,
+            "the test grid must have near and far space: distances {lo}..{hi}"
         );
         check(close(
             &format!("distance {order:?} {align:?}"),
