@@ -206,7 +206,13 @@ pub fn depth_agree(
     let bad: Vec<usize> = hit
         .iter()
         .copied()
-        .filter(|&p| !((a[p] - b[p]).abs() <= tol))
+        // NaN differences count as bad.
+        .filter(|&p| {
+            !matches!(
+                (a[p] - b[p]).abs().partial_cmp(&tol),
+                Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+            )
+        })
         .collect();
     if (bad.len() as f64) <= (1.0 - PIXEL_FRACTION) * hit.len() as f64 {
         return Ok(());

@@ -22,8 +22,8 @@ mod python;
 mod test;
 mod test_log;
 mod tidy;
-mod web;
 mod view_test;
+mod web;
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -90,7 +90,7 @@ pub fn run(opts: ViewOptions) -> Result<(), ViewError> {
         .build()
         .map_err(|e| ViewError::Window(format!("cannot open a window: {e}")))?;
     let proxy = event_loop.create_proxy();
-    let (tx, rx) = worker::spawn(opts.conventions.clone(), opts.backend, move || {
+    let (tx, rx) = worker::spawn(opts.conventions, opts.backend, move || {
         let _ = proxy.send_event(Wake);
     });
     tx.send(Request::Open {

@@ -89,10 +89,8 @@ impl Script {
         for (i, e) in events.iter_mut().enumerate() {
             match e {
                 Event::Capture(p) | Event::Drop(p) => *p = dir.join(&*p),
-                Event::Key(k) => {
-                    if crate::keys::Key::parse(k).is_none() {
-                        return Err(format!("[{i}].key: {k:?} is not one of r, s, f, q, escape"));
-                    }
+                Event::Key(k) if crate::keys::Key::parse(k).is_none() => {
+                    return Err(format!("[{i}].key: {k:?} is not one of r, s, f, q, escape"));
                 }
                 Event::Set(s) => s.check().map_err(|m| format!("[{i}].set.{m}"))?,
                 _ => {}

@@ -99,10 +99,14 @@ pub fn job_params() -> Struct {
     }
 }
 
+/// One convention field's codes: (`Params` field, `Conventions` field, each variant's
+/// conventions with the code stored for it).
+pub type EnumCodes = (&'static str, &'static str, Vec<(Conventions, u32)>);
+
 /// For each `Params` field that encodes a convention: the conventions with each variant of
 /// it (others at their defaults) and the code [`ModelParams`] stores for it. The caller
 /// names the variants through the conventions' own serialization.
-pub fn enum_codes() -> Vec<(&'static str, &'static str, Vec<(Conventions, u32)>)> {
+pub fn enum_codes() -> Vec<EnumCodes> {
     let d = Conventions::default;
     let each = |field: &str, set: &dyn Fn(&mut Conventions, usize) -> bool| {
         let mut out = Vec::new();

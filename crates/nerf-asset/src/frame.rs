@@ -181,7 +181,8 @@ mod tests {
     #[test]
     fn bad_values_name_the_option() {
         let a = asset();
-        let cases: Vec<(&str, Box<dyn Fn(&mut FrameRequest)>)> = vec![
+        type Spoil = Box<dyn Fn(&mut FrameRequest)>;
+        let cases: Vec<(&str, Spoil)> = vec![
             ("dist", Box::new(|r| r.camera.dist = Some(-1.0))),
             ("elev", Box::new(|r| r.camera.elev = Some(f32::NAN))),
             ("gamma", Box::new(|r| r.gamma = Some(0.0))),
