@@ -104,7 +104,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let log = crate::test_log::TestLog::create(&root)?;
     let mut cmd = Command::new(cargo());
     cmd.current_dir(&root)
-        .args(["test", "--workspace"])
+        .args(["test", "--workspace", "--no-fail-fast"])
         .args(&args.cargo_args)
         .env("NERF_ASSET_TEST_LOG", log.path());
     if let Ok(v) = &validator {

@@ -158,10 +158,11 @@ const RULES: &[Rule] = &[
         allowed: &[],
         why: FRONT_END_WHY,
     },
-    // The interactive viewer (future): a front end whose window surface is wgpu's.
+    // The interactive viewer: a front end whose window surface is wgpu's, one height below
+    // the CLI, which runs it as `view`.
     Rule {
         krate: "nerf-asset-view",
-        role: Role::Layer(5),
+        role: Role::Layer(4),
         forbidden: FRONT_END_FORBIDDEN,
         allowed: &[(
             "wgpu",
