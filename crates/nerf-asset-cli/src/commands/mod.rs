@@ -14,6 +14,7 @@ mod query;
 mod reconstruct;
 mod render;
 mod serve;
+mod shot;
 mod synth;
 mod validate;
 mod view;

@@ -5,11 +5,11 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use nerf_asset::{CameraRequest, Control, FrameRequest, Image, RenderStats, Scene};
+use nerf_asset::{Control, FrameRequest, Image, RenderStats, Scene};
 use nerf_asset_tools::images::{self, BitDepth, FloatImage};
 
 use super::common;
-use crate::compute::ComputeArgs;
+use super::shot::ShotArgs;
 use crate::exit::Status;
 use crate::output;
 use crate::progress::{self, duration};
@@ -21,55 +21,8 @@ pub struct Args {
     /// Output: .png for one frame; with --turntable, .gif, .mp4 or a pattern like frames_%04d.png.
     #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
-    #[arg(long, default_value_t = 800)]
-    pub width: u32,
-    #[arg(long, default_value_t = 800)]
-    pub height: u32,
-    /// Samples per pixel: a perfect square (1, 4, 9, ...), stratified.
-    #[arg(long, default_value_t = 1)]
-    pub spp: u32,
-    // Every number takes a leading minus (`--elev -10`): clap would otherwise read it as a
-    // flag. Values that must be positive then get our own range message, not clap's.
-    /// Camera distance (default: the asset's camera_dist).
-    #[arg(long, allow_negative_numbers = true)]
-    pub dist: Option<f32>,
-    /// Camera elevation in degrees, negative below the horizon (default: the asset's
-    /// camera_elev).
-    #[arg(long, allow_negative_numbers = true)]
-    pub elev: Option<f32>,
-    /// Camera azimuth in degrees, either sense (default: the asset's camera_azim).
-    #[arg(long, allow_negative_numbers = true)]
-    pub azim: Option<f32>,
-    /// Look-at point X,Y,Z in the asset frame, e.g. -0.1,0,0.2 (default: the asset's
-    /// camera_lookat_xyz).
-    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
-    pub lookat: Option<[f32; 3]>,
-    /// Vertical field of view in degrees.
-    #[arg(long, allow_negative_numbers = true, default_value_t = nerf_asset::core::camera::DEFAULT_FOV_DEG)]
-    pub fov: f32,
-    /// Background R,G,B in [0, 1] (default: the asset's background_color).
-    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
-    pub background: Option<[f32; 3]>,
-    /// Exposure in stops, negative to darken (default: the asset's exposure).
-    #[arg(long, allow_negative_numbers = true)]
-    pub exposure: Option<f32>,
-    /// Gamma (default: the asset's gamma).
-    #[arg(long, allow_negative_numbers = true)]
-    pub gamma: Option<f32>,
-    /// Colour temperature in kelvin (default: the asset's color_temperature).
-    #[arg(long, allow_negative_numbers = true)]
-    pub color_temperature: Option<f32>,
-    /// glTF node index of the extension node to render (default: the first).
-    #[arg(long)]
-    pub node: Option<usize>,
     #[command(flatten)]
-    pub compute: ComputeArgs,
-    /// Turn off distance and occupancy skipping (the brute-force reference).
-    #[arg(long)]
-    pub no_skip: bool,
-    /// Do not clamp camera values to the asset's *_minmax ranges.
-    #[arg(long)]
-    pub unclamped: bool,
+    pub shot: ShotArgs,
     /// Also write the expected termination distance as a 16-bit gray PNG (scaled to the farthest hit).
     #[arg(long, value_name = "D.png")]
     pub depth: Option<PathBuf>,
@@ -88,24 +41,6 @@ pub struct Args {
     /// Overwrite existing outputs.
     #[arg(long)]
     pub force: bool,
-}
-
-/// `X,Y,Z` (commas or spaces).
-pub fn parse_vec3(s: &str) -> std::result::Result<[f32; 3], String> {
-    let parts: Vec<&str> = s.split([',', ' ']).filter(|p| !p.is_empty()).collect();
-    if parts.len() != 3 {
-        return Err(format!("expected three numbers X,Y,Z, got {s:?}"));
-    }
-    let mut v = [0.0f32; 3];
-    for (o, p) in v.iter_mut().zip(parts) {
-        *o = p
-            .parse::<f32>()
-            .map_err(|_| format!("{p:?} is not a number"))?;
-        if !o.is_finite() {
-            return Err(format!("{p:?} is not finite"));
-        }
-    }
-    Ok(v)
 }
 
 /// What the turntable output is, by OUT's name.
@@ -137,10 +72,7 @@ fn sink(args: &Args) -> Result<Sink> {
 }
 
 fn check_args(args: &Args) -> Result<()> {
-    super::common::check_image_args(args.width, args.height, args.spp)?;
-    if !(args.fov > 0.0 && args.fov < 180.0) {
-        bail!("--fov: {} must be in (0, 180) degrees", args.fov);
-    }
+    args.shot.check()?;
     if let Some(t) = args.turntable {
         if t == 0 {
             bail!("--turntable: needs at least 1 frame");
@@ -151,34 +83,6 @@ fn check_args(args: &Args) -> Result<()> {
     }
     if args.fps == 0 {
         bail!("--fps: must be at least 1");
-    }
-    for (name, v) in [
-        ("--dist", args.dist),
-        ("--elev", args.elev),
-        ("--azim", args.azim),
-        ("--exposure", args.exposure),
-        ("--gamma", args.gamma),
-        ("--color-temperature", args.color_temperature),
-    ] {
-        if let Some(v) = v {
-            if !v.is_finite() {
-                bail!("{name}: {v} is not a finite number");
-            }
-        }
-    }
-    if args.gamma.is_some_and(|g| g <= 0.0) {
-        bail!("--gamma: must be > 0");
-    }
-    if args.color_temperature.is_some_and(|t| t <= 0.0) {
-        bail!("--color-temperature: must be > 0");
-    }
-    if args.dist.is_some_and(|d| d <= 0.0) {
-        bail!("--dist: must be > 0");
-    }
-    if let Some(b) = args.background {
-        if b.iter().any(|c| !(0.0..=1.0).contains(c)) {
-            bail!("--background: {},{},{} is outside [0, 1]", b[0], b[1], b[2]);
-        }
     }
     Ok(())
 }
@@ -211,10 +115,11 @@ pub fn run(args: &Args) -> Result<Status> {
     }
 
     let file = common::open(&args.file)?;
-    let node = file.node(args.node)?;
+    let node = file.node(args.shot.node)?;
     let asset = &node.asset;
-    let conventions = args.compute.conventions()?;
+    let conventions = args.shot.compute.conventions()?;
     let mut scene = args
+        .shot
         .compute
         .engine()?
         .prepare(asset, &conventions)
@@ -222,22 +127,13 @@ pub fn run(args: &Args) -> Result<Status> {
 
     // The frame request is the facade's: `serve`'s /render resolves the same way.
     let mut request = FrameRequest {
-        camera: CameraRequest {
-            dist: args.dist,
-            elev: args.elev,
-            azim: args.azim,
-            lookat: args.lookat,
-            fov_deg: Some(args.fov),
-            width: args.width,
-            height: args.height,
-            unclamped: args.unclamped,
-        },
-        background: args.background,
-        exposure: args.exposure,
-        gamma: args.gamma,
-        color_temperature: args.color_temperature,
-        spp: Some(args.spp),
-        no_skip: args.no_skip,
+        camera: args.shot.camera(),
+        background: args.shot.background,
+        exposure: args.shot.exposure,
+        gamma: args.shot.gamma,
+        color_temperature: args.shot.color_temperature,
+        spp: Some(args.shot.spp),
+        no_skip: args.shot.no_skip,
         depth: args.depth.is_some(),
     };
     let azimuths = match args.turntable {
@@ -254,7 +150,7 @@ pub fn run(args: &Args) -> Result<Status> {
     };
     let frames_total = azimuths.len();
     // Both backends report progress in pixels.
-    let pixels = args.width as u64 * args.height as u64;
+    let pixels = args.shot.width as u64 * args.shot.height as u64;
     let bar = progress::bar(pixels * frames_total as u64, "render");
     let mut stats = RenderStats::default();
     let mut gif_frames = Vec::new();
@@ -299,8 +195,8 @@ pub fn run(args: &Args) -> Result<Status> {
                     Some(e) => e,
                     None => mp4.insert(Mp4Writer::start(
                         &args.output,
-                        args.width,
-                        args.height,
+                        args.shot.width,
+                        args.shot.height,
                         args.fps,
                     )?),
                 };
@@ -311,8 +207,8 @@ pub fn run(args: &Args) -> Result<Status> {
             let gray = images::depth_to_gray(d, 0.0);
             let png = images::encode_png(
                 FloatImage {
-                    width: args.width,
-                    height: args.height,
+                    width: args.shot.width,
+                    height: args.shot.height,
                     channels: 1,
                     data: &gray,
                 },
@@ -326,7 +222,7 @@ pub fn run(args: &Args) -> Result<Status> {
     match sink {
         Sink::Gif => {
             let delay = (100 / args.fps).max(1) as u16;
-            let bytes = images::encode_gif(args.width, args.height, &gif_frames, delay)?;
+            let bytes = images::encode_gif(args.shot.width, args.shot.height, &gif_frames, delay)?;
             output::write_atomic(&args.output, &bytes)?;
         }
         Sink::Mp4 => {
@@ -400,9 +296,9 @@ fn print_summary(
     println!(
         "rendered {} ({}x{}, {} spp{}) in {} ({} total): {}rays/s, {:.1} samples/ray, skipped {:.1}% of steps by occupancy, {} distance jumps; {}",
         args.output.display(),
-        args.width,
-        args.height,
-        args.spp,
+        args.shot.width,
+        args.shot.height,
+        args.shot.spp,
         if frames > 1 { format!(", {frames} frames") } else { String::new() },
         duration(render),
         duration(total),
@@ -533,14 +429,5 @@ mod tests {
         );
         assert_eq!(turntable_azimuths([10.0, 50.0], 3), vec![10.0, 30.0, 50.0]);
         assert_eq!(turntable_azimuths([10.0, 50.0], 1), vec![10.0]);
-    }
-
-    #[test]
-    fn vec3_parsing() {
-        assert_eq!(parse_vec3("1,2,-3").unwrap(), [1.0, 2.0, -3.0]);
-        assert_eq!(parse_vec3("0.5 0.5 0.5").unwrap(), [0.5; 3]);
-        assert!(parse_vec3("1,2").is_err());
-        assert!(parse_vec3("1,x,2").is_err());
-        assert!(parse_vec3("1,inf,2").is_err());
     }
 }
