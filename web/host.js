@@ -48,8 +48,11 @@ export function prepareModel(asset) {
   const [levels, tableSize, features] = asset.hashGrid.shape;
   const layers = (which) =>
     asset.mlp[which].map((l, k) => {
-      if (l.nIn % 4 || l.nOut % 4)
-        throw new ModelError(`${asset.file}: ${asset.base}.${which}_mlp_l${k}_weight: ${l.nIn} x ${l.nOut} is not a multiple of 4 each way`);
+      // As the Rust validator: n_out is the bias's length, n_in the weight's other side.
+      if (l.nOut % 4)
+        throw new ModelError(`${asset.file}: ${asset.base}.${which}_mlp_l${k}_bias: ${l.nOut} outputs is not a multiple of 4 (the 4 x 4 weight blocks)`);
+      if (l.nIn % 4)
+        throw new ModelError(`${asset.file}: ${asset.base}.${which}_mlp_l${k}_weight: ${l.nIn} inputs is not a multiple of 4 (the 4 x 4 weight blocks)`);
       return { nIn: l.nIn, nOut: l.nOut, w: unpackReadme(l.weight, l.nIn, l.nOut), b: l.bias };
     });
   const spatial = layers("spatial"), vdep = layers("vdep");

@@ -20,6 +20,8 @@ const ELEMENT_BYTES = { f16: 2, f32: 4, u8: 1, i32: 4 };
 const MAX_TOTAL_BYTES = 4 * 1024 ** 3;
 const MAX_GRID_VOXELS = 2 ** 30;
 const MAX_TABLE_VALUES = 2 ** 28;
+const MAX_MESH_VERTICES = 2 ** 24;
+const MAX_MESH_FACES = 2 ** 24;
 
 /// Splits a GLB into its JSON text; a BIN chunk is ignored (SEMANTICS.md section 1).
 function glbJson(file, bytes) {
@@ -33,7 +35,14 @@ function glbJson(file, bytes) {
   const type = dv.getUint32(16, true);
   if (type !== 0x4e4f534a) throw new AssetError(file, "", "the first GLB chunk is not JSON");
   if (len % 4 !== 0 || 20 + len > bytes.length) throw new AssetError(file, "", "GLB JSON chunk length is unaligned or past the end");
-  return new TextDecoder("utf-8", { fatal: true }).decode(bytes.subarray(20, 20 + len));
+  // Later chunks (BIN) are not read, but their headers must fit the file, as glTF requires.
+  for (let at = 20 + len; at < bytes.length; ) {
+    if (at + 8 > bytes.length) throw new AssetError(file, "", `GLB chunk header at byte ${at} runs past the end`);
+    const n = dv.getUint32(at, true);
+    if (at + 8 + n > bytes.length) throw new AssetError(file, "", `GLB chunk at byte ${at} (${n} bytes) runs past the end of the file`);
+    at += 8 + n;
+  }
+  return new TextDecoder("utf-8", { fatal: true, ignoreBOM: true }).decode(bytes.subarray(20, 20 + len));
 }
 
 function base64Bytes(file, path, s) {
@@ -52,9 +61,10 @@ function base64Bytes(file, path, s) {
 }
 
 /// Inflates `bytes` with `format` into at most `expected` bytes; null when it does not
-/// inflate to exactly that size.
+/// inflate to exactly that size. Chunks are kept until the end, so a small payload claiming a
+/// huge shape (an allocation bomb) costs only what it really inflates to.
 async function inflate(bytes, format, expected) {
-  const out = new Uint8Array(expected);
+  const chunks = [];
   let at = 0;
   try {
     const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream(format));
@@ -66,13 +76,20 @@ async function inflate(bytes, format, expected) {
         await reader.cancel();
         return { tooBig: true };
       }
-      out.set(value, at);
+      chunks.push(value);
       at += value.length;
     }
   } catch (e) {
     return null;
   }
-  return at === expected ? { data: out } : null;
+  if (at !== expected) return null;
+  const out = new Uint8Array(expected);
+  let o = 0;
+  for (const c of chunks) {
+    out.set(c, o);
+    o += c.length;
+  }
+  return { data: out };
 }
 
 function zlibHeader(b) {
@@ -101,30 +118,120 @@ function shapeOf(file, ext, base, key) {
   return v;
 }
 
+/// Finite as an f32 (the Rust reader stores f32: 1e39 overflows to infinity there).
+const finiteF32 = (x) => typeof x === "number" && Number.isFinite(Math.fround(x));
+
 function numberOf(file, ext, base, key, fallback) {
   let v = ext[key];
   if (v === undefined) return fallback;
   if (Array.isArray(v) && v.length === 1) v = v[0];
-  if (typeof v !== "number" || !Number.isFinite(v)) throw new AssetError(file, `${base}.${key}`, "must be a finite number");
+  if (typeof v !== "number") throw new AssetError(file, `${base}.${key}`, "must be a number");
+  if (!finiteF32(v)) throw new AssetError(file, `${base}.${key}`, `${v} is not a finite f32`);
   return v;
 }
 
 function vectorOf(file, ext, base, key, n, fallback) {
   const v = ext[key];
   if (v === undefined) return fallback;
-  if (!Array.isArray(v) || v.length !== n || v.some((x) => typeof x !== "number" || !Number.isFinite(x)))
-    throw new AssetError(file, `${base}.${key}`, `must be an array of ${n} finite numbers`);
+  if (!Array.isArray(v) || v.length !== n || v.some((x) => typeof x !== "number"))
+    throw new AssetError(file, `${base}.${key}`, `must be an array of ${n} numbers`);
+  const bad = v.findIndex((x) => !finiteF32(x));
+  if (bad >= 0) throw new AssetError(file, `${base}.${key}`, `element ${bad} (${v[bad]}) is not a finite f32`);
   return v;
 }
 
 const product = (s) => s.reduce((a, b) => a * b, 1);
+
+/// Every present key of the extension has the JSON type its kind in the generated field list
+/// says (the Rust reader's WRONG_TYPE), before any value is used.
+function checkTypes(file, ext, base) {
+  const ok = {
+    payload: (v) => typeof v === "string",
+    string: (v) => typeof v === "string",
+    bool: (v) => typeof v === "boolean",
+    shape: (v) => Array.isArray(v) && v.every((x) => typeof x === "number" && Number.isInteger(x) && x >= 0),
+    integer: (v) => (typeof v === "number" && Number.isInteger(v)) || (Array.isArray(v) && v.length === 1 && Number.isInteger(v[0])),
+    scalar: (v) => typeof v === "number" || (Array.isArray(v) && v.length === 1 && typeof v[0] === "number"),
+    vector: (v) => Array.isArray(v) && v.every((x) => typeof x === "number"),
+  };
+  const want = {
+    payload: "a string holding a base64 data URI", string: "a string", bool: "a JSON boolean",
+    shape: "an array of non-negative integers", integer: "an integer", scalar: "a number", vector: "an array of numbers",
+  };
+  const kinds = new Map(LAYOUT.fields.map((f) => [f.key, f.kind]));
+  for (const [key, v] of Object.entries(ext)) {
+    let kind = kinds.get(key);
+    // Layer keys beyond the generated defaults follow the pattern of layer 0.
+    if (!kind) {
+      const m = /^(spatial|vdep)_mlp_l\d+_(weight|bias)(_shape)?$/.exec(key);
+      if (m) kind = m[3] ? "shape" : "payload";
+    }
+    if (kind && ok[kind] && !ok[kind](v)) throw new AssetError(file, `${base}.${key}`, `must be ${want[kind]}`);
+  }
+}
+
+/// The keys a node must carry, for its layer counts.
+function requiredKeys(ext) {
+  const D = LAYOUT.defaults;
+  const count = (k) => { const v = Array.isArray(ext[k]) ? ext[k][0] : ext[k]; return Number.isInteger(v) && v >= 1 && v <= 64 ? v : D[k]; };
+  const required = LAYOUT.fields.filter((f) => f.required && !/_mlp_l\d+_/.test(f.key)).map((f) => f.key);
+  for (const [prefix, n] of [["spatial_mlp", count("spatial_mlp_layer_num")], ["vdep_mlp", count("vdep_mlp_layer_num")]])
+    for (let k = 0; k < n; k++)
+      for (const part of ["weight", "bias"]) required.push(`${prefix}_l${k}_${part}`, `${prefix}_l${k}_${part}_shape`);
+  return required;
+}
+
+function checkRequired(file, ext, base) {
+  const missing = requiredKeys(ext).filter((k) => ext[k] === undefined);
+  if (missing.length) throw new AssetError(file, `${base}.${missing[0]}`, `required key ${missing[0]} is missing` + (missing.length > 1 ? ` (and ${missing.length - 1} more: ${missing.slice(1, 6).join(", ")})` : ""));
+}
+
+/// The optional coarse mesh: all four keys once one is present, shapes within the limits,
+/// payloads decoded (bounded) and checked: finite f16 vertices, face indices in range.
+async function checkMesh(file, ext, base, get) {
+  const keys = ["mesh_verts", "mesh_verts_shape", "mesh_faces", "mesh_faces_shape"];
+  if (!keys.some((k) => ext[k] !== undefined)) return;
+  const missing = keys.find((k) => ext[k] === undefined);
+  if (missing) throw new AssetError(file, `${base}.${missing}`, `required key ${missing} is missing (the mesh keys come as a set of four)`);
+  const vShape = shapeOf(file, ext, base, "mesh_verts_shape");
+  const fShape = shapeOf(file, ext, base, "mesh_faces_shape");
+  const nv = product(vShape), nf = product(fShape);
+  if (nv / 3 > MAX_MESH_VERTICES) throw new AssetError(file, `${base}.mesh_verts_shape`, `${nv / 3} vertices, over the limit of ${MAX_MESH_VERTICES}`);
+  if (nf / 3 > MAX_MESH_FACES) throw new AssetError(file, `${base}.mesh_faces_shape`, `${nf / 3} faces, over the limit of ${MAX_MESH_FACES}`);
+  const verts = await get("mesh_verts", nv, "f16");
+  const faces = await get("mesh_faces", nf, "i32");
+  if (nv % 3) throw new AssetError(file, `${base}.mesh_verts`, `length ${nv} is not a multiple of 3`);
+  if (nf % 3) throw new AssetError(file, `${base}.mesh_faces`, `length ${nf} is not a multiple of 3`);
+  const bad = firstNonFiniteF16(verts);
+  if (bad) throw new AssetError(file, `${base}.mesh_verts`, `${bad.count} non-finite values, first at index ${bad.first}`);
+  const dv = new DataView(faces.buffer, faces.byteOffset, faces.byteLength);
+  const n = nv / 3;
+  for (let i = 0; i < nf; i++) {
+    const x = dv.getInt32(4 * i, true);
+    if (x < 0 || x >= n) throw new AssetError(file, `${base}.mesh_faces`, `indices outside [0, ${n}), first mesh_faces[${i}] = ${x}`);
+  }
+}
+
+/// f16 with all exponent bits set is Inf or NaN: the count and first index of those, or null.
+function firstNonFiniteF16(bytes) {
+  let first = -1, count = 0;
+  for (let i = 0; i + 1 < bytes.length; i += 2)
+    if ((bytes[i + 1] & 0x7c) === 0x7c) {
+      if (first < 0) first = i / 2;
+      count++;
+    }
+  return first < 0 ? null : { first, count };
+}
+
 
 /// Parses `bytes` (a .gltf or .glb named `file`) into the first extension node's arrays.
 export async function loadAsset(file, bytes) {
   const isGlb = bytes.length >= 4 && bytes[0] === 0x67 && bytes[1] === 0x6c && bytes[2] === 0x54 && bytes[3] === 0x46;
   let text;
   try {
-    text = isGlb ? glbJson(file, bytes) : new TextDecoder("utf-8", { fatal: true }).decode(bytes);
+    // ignoreBOM keeps a byte-order mark in the text, where JSON.parse refuses it (as the
+    // Rust reader does: glTF forbids one).
+    text = isGlb ? glbJson(file, bytes) : new TextDecoder("utf-8", { fatal: true, ignoreBOM: true }).decode(bytes);
   } catch (e) {
     if (e instanceof AssetError) throw e;
     throw new AssetError(file, "", "not UTF-8 text");
@@ -137,6 +244,17 @@ export async function loadAsset(file, bytes) {
   }
   if (typeof doc !== "object" || doc === null || Array.isArray(doc)) throw new AssetError(file, "", "the glTF document is not a JSON object");
   const nodes = Array.isArray(doc.nodes) ? doc.nodes : [];
+  // The references a viewer would follow must name existing nodes (glTF-Validator's
+  // UNRESOLVED_REFERENCE, which the CLI reports too).
+  const inRange = (i) => Number.isInteger(i) && i >= 0 && i < nodes.length;
+  (Array.isArray(doc.scenes) ? doc.scenes : []).forEach((sc, si) =>
+    (sc && Array.isArray(sc.nodes) ? sc.nodes : []).forEach((n, k) => {
+      if (!inRange(n)) throw new AssetError(file, `scenes[${si}].nodes[${k}]`, `refers to node ${n}, which does not exist`);
+    }));
+  nodes.forEach((nd, ni) =>
+    (nd && Array.isArray(nd.children) ? nd.children : []).forEach((n, k) => {
+      if (!inRange(n)) throw new AssetError(file, `nodes[${ni}].children[${k}]`, `refers to node ${n}, which does not exist`);
+    }));
   const index = nodes.findIndex((n) => n && n.extensions && n.extensions[LAYOUT.extension] !== undefined);
   if (index < 0) throw new AssetError(file, "nodes", `no node carries the ${LAYOUT.extension} extension`);
   const base = `nodes[${index}].extensions.${LAYOUT.extension}`;
@@ -147,13 +265,20 @@ export async function loadAsset(file, bytes) {
   const nVdep = numberOf(file, ext, base, "vdep_mlp_layer_num", D.vdep_mlp_layer_num);
   for (const [k, n] of [["spatial_mlp_layer_num", nSpatial], ["vdep_mlp_layer_num", nVdep]])
     if (!Number.isInteger(n) || n < 1 || n > 64) throw new AssetError(file, `${base}.${k}`, `${n} is not an integer in [1, 64]`);
-  // Required keys: the generated list (for the default layer counts) plus the layer keys in force.
-  const required = LAYOUT.fields.filter((f) => f.required && !/_mlp_l\d+_/.test(f.key)).map((f) => f.key);
-  for (const [prefix, n] of [["spatial_mlp", nSpatial], ["vdep_mlp", nVdep]])
-    for (let k = 0; k < n; k++)
-      for (const part of ["weight", "bias"]) required.push(`${prefix}_l${k}_${part}`, `${prefix}_l${k}_${part}_shape`);
-  const missing = required.filter((k) => ext[k] === undefined);
-  if (missing.length) throw new AssetError(file, `${base}.${missing[0]}`, `required key ${missing[0]} is missing` + (missing.length > 1 ? ` (and ${missing.length - 1} more: ${missing.slice(1, 6).join(", ")})` : ""));
+  const freq = numberOf(file, ext, base, "viewdir_pos_freq", D.viewdir_pos_freq);
+  if (!Number.isInteger(freq) || freq < 0 || freq > 64) throw new AssetError(file, `${base}.viewdir_pos_freq`, `${freq} is not an integer in [0, 64]`);
+  checkTypes(file, ext, base);
+  checkRequired(file, ext, base);
+  // The page shows the first extension node; the others must at least be complete, as the
+  // Rust reader requires of every node.
+  nodes.forEach((n, i) => {
+    const other = i > index && n && n.extensions && n.extensions[LAYOUT.extension];
+    if (other && typeof other === "object" && !Array.isArray(other)) {
+      const b = `nodes[${i}].extensions.${LAYOUT.extension}`;
+      checkTypes(file, other, b);
+      checkRequired(file, other, b);
+    }
+  });
 
   // Every shape is checked before anything is decoded.
   const hgShape = shapeOf(file, ext, base, "hash_grid_shape");
@@ -175,6 +300,8 @@ export async function loadAsset(file, bytes) {
     for (let k = 0; k < n; k++) {
       const w = product(shapeOf(file, ext, base, `${which}_mlp_l${k}_weight_shape`));
       const b = product(shapeOf(file, ext, base, `${which}_mlp_l${k}_bias_shape`));
+      for (const [part, count] of [["weight", w], ["bias", b]])
+        if (4 * count > MAX_TOTAL_BYTES) throw new AssetError(file, `${base}.${which}_mlp_l${k}_${part}_shape`, `${count} values, over the limit of ${MAX_TOTAL_BYTES / 4}`);
       layers[which].push({ w, b });
       total += 4 * (w + b);
     }
@@ -190,10 +317,14 @@ export async function loadAsset(file, bytes) {
     const copy = new Uint8Array(bytes.length);
     copy.set(bytes);
     const a = new Float32Array(copy.buffer);
-    for (let i = 0; i < a.length; i++) if (!Number.isFinite(a[i])) throw new AssetError(file2, path, `element ${i} is not finite`);
+    const first = a.findIndex((x) => !Number.isFinite(x));
+    if (first >= 0) throw new AssetError(file2, path, `${a.reduce((n, x) => n + !Number.isFinite(x), 0)} non-finite values, first at index ${first}`);
     return a;
   };
   const table = await get("hash_grid", product(hgShape), "f16");
+  // Inf or NaN in the table would poison every sample that touches it.
+  const badTable = firstNonFiniteF16(table);
+  if (badTable) throw new AssetError(file, `${base}.hash_grid`, `${badTable.count} non-finite values, first at index ${badTable.first}`);
   const mlp = {};
   for (const which of ["spatial", "vdep"]) {
     mlp[which] = [];
@@ -202,13 +333,15 @@ export async function loadAsset(file, bytes) {
       const wk = `${which}_mlp_l${k}_weight`, bk = `${which}_mlp_l${k}_bias`;
       const weight = f32(file, `${base}.${wk}`, await get(wk, w, "f32"));
       const bias = f32(file, `${base}.${bk}`, await get(bk, b, "f32"));
-      if (bias.length === 0 || weight.length % bias.length !== 0)
+      if (bias.length === 0) throw new AssetError(file, `${base}.${bk}`, "an empty bias: the layer has no outputs");
+      if (weight.length % bias.length !== 0)
         throw new AssetError(file, `${base}.${wk}`, `${weight.length} weights do not form n_in x ${bias.length}`);
       mlp[which].push({ weight, bias, nIn: weight.length / bias.length, nOut: bias.length });
     }
   }
   const density = await get("density", product(grids.density), "u8");
   const distance = await get("distance_grid", product(grids.distance_grid), "u8");
+  await checkMesh(file, ext, base, get);
   const asset = {
     file,
     node: index,
@@ -241,7 +374,10 @@ export async function loadAsset(file, bytes) {
   asset.camera.lookat = vectorOf(file, ext, base, "camera_lookat_xyz", 3, D.camera_lookat_xyz);
   for (let a = 0; a < 3; a++)
     if (!(asset.bboxMax[a] > asset.bboxMin[a])) throw new AssetError(file, `${base}.bbox_max_xzy`, "bbox max must exceed min on every axis");
-  if (!(asset.colour.gamma > 0)) throw new AssetError(file, `${base}.gamma`, "must be > 0");
-  if (!(asset.sigmaThreshold > 0)) throw new AssetError(file, `${base}.sigma_threshold`, "must be > 0");
+  // The ranges the Rust validator holds every value to (OUT_OF_RANGE there).
+  for (const [key, v] of [["gamma", asset.colour.gamma], ["color_temperature", asset.colour.temperature], ["warp_bound", asset.warpBound], ["sigma_threshold", asset.sigmaThreshold]])
+    if (!(v > 0)) throw new AssetError(file, `${base}.${key}`, `${key} = ${v}, expected > 0`);
+  for (const [key, v] of [["density_max", asset.density.max], ["distance_max", asset.distance.max]])
+    if (!(v >= 0)) throw new AssetError(file, `${base}.${key}`, `${key} = ${v}, expected >= 0`);
   return asset;
 }

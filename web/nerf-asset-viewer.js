@@ -1,6 +1,8 @@
 // <nerf-asset-viewer src="asset.glb" camera-azim="30" camera-elev="20" camera-dist="2.5">:
 // an ADOBE_nerf_asset rendered in the page with WebGPU (the project's own WGSL), orbit by
-// dragging (clamped to the asset's ranges), zoom by wheel; low resolution while dragging,
+// dragging (clamped to the asset's ranges), zoom by wheel, pan by shift- or middle-drag, R
+// resets to the asset's camera (the controls of `nerf-asset view`, at its speeds); low
+// resolution while dragging,
 // full resolution when still. Without WebGPU it shows frames rendered by `nerf-asset serve`
 // (/render), and says so. One script tag:
 //   <script type="module" src="http://127.0.0.1:8080/viewer/nerf-asset-viewer.js"></script>
@@ -8,6 +10,12 @@
 import { loadAsset } from "./loader.js";
 import { orbitCamera, clampOrbit, toneScale } from "./host.js";
 import { openDevice, GpuScene } from "./gpu.js";
+import { LAYOUT } from "./gen/layout.js";
+
+/// Drag and wheel speeds, from nerf-asset-core (the viewer crate uses the same constants).
+const { orbit_deg_per_px: DEG_PER_PX, zoom_per_step: ZOOM_PER_STEP } = LAYOUT.controls;
+/// Browsers report one wheel line as about 100 pixels of deltaY.
+const WHEEL_PX_PER_STEP = 100;
 
 const OBSERVED = ["src", "camera-azim", "camera-elev", "camera-dist", "width", "height", "exposure", "gamma", "temperature", "background", "spp", "backend"];
 
@@ -195,7 +203,7 @@ export class NerfAssetViewer extends HTMLElement {
     const src = String(this.src);
     const base = new URL(src, location.href);
     const q = new URLSearchParams({
-      src: decodeURIComponent(base.pathname), azim: o.azim, elev: o.elev, dist: o.dist, width: w, height: h,
+      src: decodeURIComponent(base.pathname), azim: o.azim, elev: o.elev, dist: o.dist, lookat: o.lookat.join(","), width: w, height: h,
       exposure: col.exposure, gamma: col.gamma, temperature: col.temperature, background: col.background.join(","), spp: col.spp,
     });
     const url = new URL(`/render?${q}`, base);
@@ -230,6 +238,25 @@ export class NerfAssetViewer extends HTMLElement {
     return this.orbit;
   }
 
+  /// Back to the asset's own camera (the attributes' camera-* values where given).
+  async reset() {
+    if (!this.asset) return null;
+    this.orbitState = this.orbitFromAttributes();
+    await this.refine();
+    return this.orbit;
+  }
+
+  /// Shift- or middle-drag by (dx, dy) pixels: the look-at point moves in the image plane so
+  /// the point under the cursor at the look-at depth stays under it (as `nerf-asset view`).
+  pan(dx, dy) {
+    const o = this.orbitState;
+    const h = Math.max(1, this.canvas.getBoundingClientRect().height || this.size[1]);
+    const cam = orbitCamera({ ...o, fov_deg: undefined }, h, h);
+    const perPx = (2 * o.dist * cam.tanHalfFov) / h;
+    const lookat = o.lookat.map((v, i) => v - perPx * (dx * cam.right[i] - dy * cam.up[i]));
+    this.orbitState = clampOrbit(this.asset, { ...o, lookat });
+  }
+
   installControls() {
     let drag = null;
     let still = null;
@@ -238,16 +265,20 @@ export class NerfAssetViewer extends HTMLElement {
       clearTimeout(still);
       still = setTimeout(() => this.refine(), 200);
     };
+    // Keys reach the element once it has focus (a click gives it).
+    if (!this.hasAttribute("tabindex")) this.tabIndex = 0;
     this.addEventListener("pointerdown", (e) => {
       if (!this.asset) return;
-      drag = { x: e.clientX, y: e.clientY };
+      this.focus({ preventScroll: true });
+      drag = { x: e.clientX, y: e.clientY, pan: e.shiftKey || e.button === 1 };
       this.setPointerCapture?.(e.pointerId);
     });
     this.addEventListener("pointermove", (e) => {
       if (!drag || !this.asset) return;
       const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
-      drag = { x: e.clientX, y: e.clientY };
-      this.orbitState = clampOrbit(this.asset, { ...this.orbitState, azim: this.orbitState.azim - dx * 0.5, elev: this.orbitState.elev + dy * 0.5 });
+      drag = { ...drag, x: e.clientX, y: e.clientY };
+      if (drag.pan) this.pan(dx, dy);
+      else this.orbitState = clampOrbit(this.asset, { ...this.orbitState, azim: this.orbitState.azim - dx * DEG_PER_PX, elev: this.orbitState.elev + dy * DEG_PER_PX });
       preview();
     });
     const end = () => {
@@ -261,9 +292,17 @@ export class NerfAssetViewer extends HTMLElement {
     this.addEventListener("wheel", (e) => {
       if (!this.asset) return;
       e.preventDefault();
-      this.orbitState = clampOrbit(this.asset, { ...this.orbitState, dist: this.orbitState.dist * Math.exp(e.deltaY * 0.001) });
+      // Wheel up (negative deltaY) moves closer, as in `nerf-asset view`.
+      const steps = -e.deltaY / WHEEL_PX_PER_STEP;
+      this.orbitState = clampOrbit(this.asset, { ...this.orbitState, dist: this.orbitState.dist * Math.pow(ZOOM_PER_STEP, steps) });
       preview();
     }, { passive: false });
+    this.addEventListener("keydown", (e) => {
+      if (e.key === "r" || e.key === "R") {
+        e.preventDefault();
+        this.reset();
+      }
+    });
   }
 
   /// The current canvas as a PNG data URL.

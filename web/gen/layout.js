@@ -287,6 +287,10 @@ export const LAYOUT = {
   },
   "march_steps": 1000.0,
   "default_fov_deg": 50.0,
+  "controls": {
+    "orbit_deg_per_px": 0.4000000059604645,
+    "zoom_per_step": 0.8999999761581421
+  },
   "temperature_range": [
     1000.0,
     40000.0

@@ -6,10 +6,14 @@
 // (the server's /render, the same FrameRequest path as `nerf-asset render --backend cpu`)
 // within SEMANTICS.md section 14; host.js agrees with Rust's reference values; a drag moves
 // the camera within the asset's clamps; without WebGPU the page shows server frames and says
-// so; a hostile asset shows an error naming the file and field. Exit 1 on any failure.
+// so; a hostile asset shows an error naming the file and field; every fixtures/invalid file is
+// refused by the page's loader naming the file and the field the Rust reader names; the file
+// picker, drag and drop, the exposure slider and shift-drag panning each give a frame equal to
+// the CPU's at the same settings; the URL `serve FILE --open` handed to the browser ($BROWSER)
+// shows the asset. Exit 1 on any failure.
 
 import { chromium } from "playwright-core";
-import { mkdirSync, writeFileSync } from "node:fs";
+import { existsSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
 import { join } from "node:path";
 
 const args = Object.fromEntries(process.argv.slice(2).reduce((a, v, i, all) => (v.startsWith("--") ? [...a, [v.slice(2), all[i + 1]]] : a), []));
@@ -75,6 +79,42 @@ function compare(a, b) {
   return { ok: over <= 0.001 * n && mean <= 0.25, over, mean, worst, n };
 }
 
+/// The viewer's state and last full-resolution frame.
+const viewerState = (page) =>
+  page.evaluate(() => {
+    const v = document.getElementById("viewer");
+    return { mode: v.mode, error: v.error, status: v.status, orbit: v.orbit, file: v.asset && v.asset.file, frame: v.lastFrame && { width: v.lastFrame.width, height: v.lastFrame.height, rgba: Array.from(v.lastFrame.rgba) } };
+  });
+
+/// Forgets the last frame, runs `action`, and waits for the next full-resolution frame.
+async function nextFrame(page, action) {
+  await page.evaluate(() => { const v = document.getElementById("viewer"); v.lastFrame = null; v.error = null; });
+  await action();
+  await page.waitForFunction(() => { const v = document.getElementById("viewer"); return v.error || (v.lastFrame && !v.loading); }, null, { timeout: 120000 });
+  return viewerState(page);
+}
+
+/// Checks the page's current frame against the CPU's (/render) for `fx` at the page's orbit,
+/// with `colour` query parameters added.
+async function checkAgainstCpu(page, fx, what, colour = {}) {
+  const s = await viewerState(page);
+  if (s.error || !s.frame) return check(false, `${what}: ${s.error || "no frame"}`);
+  const o = s.orbit;
+  const q = new URLSearchParams({ src: fx, azim: o.azim, elev: o.elev, dist: o.dist, lookat: o.lookat.join(","), width: s.frame.width, height: s.frame.height, ...colour });
+  const ref = await pngPixels(page, `/render?${q}`);
+  if (ref.error) return check(false, `${what}: CPU reference frame: ${ref.error}`);
+  const r = compare(s.frame.rgba, ref.rgba);
+  check(r.ok, `${what}: equals the CPU frame (${r.over}/${r.n} pixels beyond 2/255, mean ${r.mean.toFixed(3)}/255, worst ${r.worst}/255)`);
+}
+
+/// The viewer page with nothing loaded yet, at the test size and camera.
+async function emptyViewer(ctx) {
+  const page = await ctx.newPage();
+  page.on("console", (m) => m.type() === "error" && console.log(`  [console] ${m.text()}`));
+  await page.goto(`${url}viewer/index.html?size=${SIZE}&camera-azim=${CAMERA.azim}&camera-elev=${CAMERA.elev}`);
+  return page;
+}
+
 const gpuCtx = await launch(true, join(out, "profile-webgpu"));
 try {
   let first = true;
@@ -127,6 +167,107 @@ try {
     console.log(`     screenshot: ${join(out, "page-large.png")}`);
     await page.close();
   }
+  // The file picker and drag and drop open local files (no server rendering involved).
+  if (fixtures.length >= 2) {
+    const page = await emptyViewer(gpuCtx);
+    const [a, b] = [fixtures[0], fixtures[1]];
+    let s = await nextFrame(page, () => page.setInputFiles("#file", join("fixtures", a)));
+    check(s.file === a.split("/").pop() && s.mode === "webgpu", `file picker opens ${a} (${s.error || s.status})`);
+    await checkAgainstCpu(page, a, `file picker: ${a}`);
+    s = await nextFrame(page, () =>
+      page.evaluate(async ([path, name]) => {
+        const bytes = await (await fetch(path)).arrayBuffer();
+        const dt = new DataTransfer();
+        dt.items.add(new File([bytes], name));
+        document.getElementById("drop").dispatchEvent(new DragEvent("drop", { dataTransfer: dt, bubbles: true, cancelable: true }));
+      }, [`/files/${b}`, b.split("/").pop()]),
+    );
+    check(s.file === b.split("/").pop(), `drag and drop opens ${b} (${s.error || s.status})`);
+    await checkAgainstCpu(page, b, `drag and drop: ${b}`);
+
+    // The exposure slider re-renders at the new exposure, as `render --exposure` does.
+    s = await nextFrame(page, () => page.evaluate(() => { const e = document.getElementById("exposure"); e.value = "1.5"; e.dispatchEvent(new Event("input")); }));
+    const tone = await page.evaluate(() => document.getElementById("viewer").colour);
+    check(tone.exposure === 1.5, `exposure slider sets exposure ${tone.exposure}`);
+    await checkAgainstCpu(page, b, "exposure slider at 1.5", { exposure: 1.5, gamma: tone.gamma, temperature: tone.temperature });
+    await page.evaluate(() => { const e = document.getElementById("exposure"); document.getElementById("viewer").removeAttribute("exposure"); e.value = "0"; });
+
+    // Shift-drag pans the look-at point; R brings the asset's camera back.
+    const before = (await viewerState(page)).orbit;
+    const box = await page.locator("#viewer").boundingBox();
+    s = await nextFrame(page, async () => {
+      await page.keyboard.down("Shift");
+      await page.mouse.move(box.x + box.width / 2, box.y + box.width / 2);
+      await page.mouse.down();
+      await page.mouse.move(box.x + box.width / 2 + 30, box.y + box.width / 2 + 10, { steps: 3 });
+      await page.mouse.up();
+      await page.keyboard.up("Shift");
+    });
+    const moved = s.orbit.lookat.some((v, i) => Math.abs(v - before.lookat[i]) > 1e-4);
+    check(moved && s.orbit.azim === before.azim && s.orbit.elev === before.elev, `shift-drag pans: lookat ${before.lookat.map((v) => v.toFixed(3))} -> ${s.orbit.lookat.map((v) => v.toFixed(3))}, azim and elev kept`);
+    await checkAgainstCpu(page, b, "after panning");
+    s = await nextFrame(page, () => page.keyboard.press("r"));
+    check(s.orbit.lookat.every((v, i) => v === before.lookat[i]), `R resets the camera (lookat ${s.orbit.lookat})`);
+    await page.close();
+  }
+
+  // Every invalid fixture is refused by the page's own loader, naming the file and the field
+  // the Rust reader names (fixtures/invalid/MANIFEST.json), before anything reaches the GPU.
+  {
+    const manifest = JSON.parse(readFileSync(join("fixtures", "invalid", "MANIFEST.json"), "utf8")).files;
+    const page = await emptyViewer(gpuCtx);
+    const t0 = Date.now();
+    const messages = await page.evaluate(async (files) => {
+      const { loadAsset } = await import("/viewer/loader.js");
+      const { prepareModel } = await import("/viewer/host.js");
+      const out = [];
+      for (const f of files) {
+        try {
+          const r = await fetch(`/files/invalid/${f}`);
+          if (!r.ok) { out.push(`(HTTP ${r.status})`); continue; }
+          prepareModel(await loadAsset(f, new Uint8Array(await r.arrayBuffer())));
+          out.push(null);
+        } catch (e) {
+          out.push(String(e && e.message));
+        }
+      }
+      return out;
+    }, manifest.map((m) => m.file));
+    const wrong = [];
+    manifest.forEach((m, i) => {
+      const msg = messages[i];
+      if (msg === null) wrong.push(`${m.file}: accepted (Rust: ${m.code} at ${m.path || "the file"})`);
+      else if (!msg.startsWith(`${m.file}: `) || (m.path && !msg.includes(m.path))) wrong.push(`${m.file}: "${msg}" (Rust: ${m.code} at ${m.path || "the file"})`);
+    });
+    for (const w of wrong) console.log(`     ${w}`);
+    check(wrong.length === 0, `${manifest.length - wrong.length}/${manifest.length} invalid fixtures refused by the page naming file and field (${Date.now() - t0} ms)`);
+    await page.close();
+  }
+
+  // `serve FILE --open` hands the browser ($BROWSER) a URL that shows the asset.
+  if (args["opened-url-file"]) {
+    const deadline = Date.now() + 30000;
+    while (!existsSync(args["opened-url-file"]) && Date.now() < deadline) await new Promise((r) => setTimeout(r, 100));
+    const opened = existsSync(args["opened-url-file"]) ? readFileSync(args["opened-url-file"], "utf8").trim() : "";
+    if (!opened.startsWith("http://")) check(false, `serve --open: no URL reached $BROWSER (${JSON.stringify(opened)})`);
+    else {
+      const page = await gpuCtx.newPage();
+      await page.goto(`${opened}${opened.includes("?") ? "&" : "?"}size=${SIZE}`);
+      await page.waitForFunction(() => { const v = document.getElementById("viewer"); return v && (v.lastFrame || v.error); }, null, { timeout: 120000 });
+      const s = await viewerState(page);
+      check(s.mode === "webgpu" && !s.error && s.frame, `serve --open: ${opened} shows ${s.file} (${s.error || s.status})`);
+      const o = s.orbit;
+      const srcParam = new URL(opened).searchParams.get("src") || "";
+      const ref = await pngPixels(page, `/render?${new URLSearchParams({ src: decodeURIComponent(srcParam), azim: o.azim, elev: o.elev, dist: o.dist, width: SIZE, height: SIZE })}`);
+      if (ref.error) check(false, `serve --open: CPU frame: ${ref.error}`);
+      else {
+        const r = compare(s.frame.rgba, ref.rgba);
+        check(r.ok, `serve --open: the opened page equals the CPU frame (${r.over}/${r.n} beyond 2/255, mean ${r.mean.toFixed(3)}/255)`);
+      }
+      await page.close();
+    }
+  }
+
   // A hostile asset: an error naming the file and field, not a hang.
   const t0 = Date.now();
   const bad = await openViewer(gpuCtx, `/files/${invalid}`);

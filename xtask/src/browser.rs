@@ -14,6 +14,9 @@ use anyhow::{bail, Context, Result};
 /// Debian's Chromium.
 const CHROMIUM: &str = "/usr/bin/chromium";
 
+/// The asset `serve FILE --open` is tried with (the README's).
+const OPENED_FIXTURE: &str = "fixtures/valid/two-spheres.gltf";
+
 /// Kills the server when the stage ends, however it ends.
 struct Killed(Child);
 
@@ -60,6 +63,37 @@ pub fn run(root: &Path, cli: &Path) -> Result<String> {
     else {
         bail!("nerf-asset serve did not print its address (got {first:?})");
     };
+    // `serve FILE --open` with $BROWSER a script that records the URL it is handed: the page
+    // test then opens that URL as the user's browser would.
+    let opened = out.join("opened-url.txt");
+    let _ = std::fs::remove_file(&opened);
+    let recorder = out.join("record-url.sh");
+    std::fs::write(
+        &recorder,
+        format!(
+            "#!/bin/sh\nprintf '%s\\n' \"$1\" > '{}'\n",
+            opened.display()
+        ),
+    )?;
+    make_executable(&recorder)?;
+    let single = Killed(
+        Command::new(cli)
+            .current_dir(root)
+            .args([
+                "serve",
+                OPENED_FIXTURE,
+                "--port",
+                "0",
+                "--open",
+                "--cache-dir",
+            ])
+            .arg(out.join("thumbs-open"))
+            .env("BROWSER", &recorder)
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .with_context(|| format!("starting {} serve --open", cli.display()))?,
+    );
     println!(
         "xtask test: browser: {} fixtures against {url}",
         fixtures.len()
@@ -77,10 +111,13 @@ pub fn run(root: &Path, cli: &Path) -> Result<String> {
         ])
         .arg("--out")
         .arg(&out)
+        .arg("--opened-url-file")
+        .arg(&opened)
         .stdin(Stdio::null())
         .status()
         .context("starting node")?;
     drop(server);
+    drop(single);
     let secs = start.elapsed().as_secs_f64();
     println!("xtask test: browser stage took {secs:.0} s");
     if !status.success() {
@@ -90,10 +127,22 @@ pub fn run(root: &Path, cli: &Path) -> Result<String> {
         );
     }
     Ok(format!(
-        "{} fixtures match the CPU in Chromium/SwiftShader; drag, fallback, hostile file ok ({secs:.0} s; {})",
+        "{} fixtures match the CPU in Chromium/SwiftShader; drag, pan, reset, picker, drop, slider, serve --open, fallback, hostile and invalid files ok ({secs:.0} s; {})",
         fixtures.len(),
         out.join("page.png").display()
     ))
+}
+
+#[cfg(unix)]
+fn make_executable(path: &Path) -> Result<()> {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755))?;
+    Ok(())
+}
+
+#[cfg(not(unix))]
+fn make_executable(_path: &Path) -> Result<()> {
+    Ok(())
 }
 
 fn target(root: &Path) -> PathBuf {

@@ -55,6 +55,8 @@ enum Task {
     Web(web::Args),
     /// Only the viewer stage of `test`: `nerf-asset view --script` under Xvfb.
     ViewTest,
+    /// Only the browser stage of `test`: the page in headless Chromium (Playwright).
+    BrowserTest,
 }
 
 /// The workspace root (the xtask lives one level below it).
@@ -84,6 +86,15 @@ fn main() -> ExitCode {
         }
         Task::Web(a) => web::run(&a),
         Task::ViewTest => view_test::task(),
+        Task::BrowserTest => {
+            match compare::tested_cli().and_then(|cli| browser::run(&root(), &cli)) {
+                Ok(note) => {
+                    println!("xtask browser-test: ok {note}");
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(e) => Err(e),
+            }
+        }
     };
     match result {
         Ok(code) => code,

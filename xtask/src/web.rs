@@ -252,6 +252,10 @@ fn layout() -> Result<Value> {
         "constants": constants,
         "march_steps": nerf_asset_core::model::MARCH_STEPS,
         "default_fov_deg": nerf_asset_core::camera::DEFAULT_FOV_DEG,
+        "controls": {
+            "orbit_deg_per_px": nerf_asset_core::camera::ORBIT_DEG_PER_PX,
+            "zoom_per_step": nerf_asset_core::camera::ZOOM_PER_STEP,
+        },
         "temperature_range": nerf_asset_core::colour::TEMPERATURE_RANGE,
         "fields": fields(),
         "defaults": defaults_json(),

@@ -21,6 +21,12 @@ pub struct CameraRequest {
 /// Default vertical field of view, degrees.
 pub const DEFAULT_FOV_DEG: f32 = 50.0;
 
+/// Degrees of azimuth or elevation per pixel of drag: the interactive viewers' orbit speed
+/// (`nerf-asset view` and the browser page both use it, so a drag turns them alike).
+pub const ORBIT_DEG_PER_PX: f32 = 0.4;
+/// Distance factor per wheel step (one line, or 50 pixels of right-drag), for the same viewers.
+pub const ZOOM_PER_STEP: f32 = 0.9;
+
 /// A pinhole camera in the asset frame (Z-up).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {

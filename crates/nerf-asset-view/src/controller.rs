@@ -4,10 +4,7 @@
 use glam::Vec3;
 use nerf_asset::{Camera, CameraRanges, OrbitParams};
 
-/// Degrees of azimuth or elevation per pixel of drag.
-pub const ORBIT_DEG_PER_PX: f32 = 0.4;
-/// Distance factor per wheel step (one line, or 50 pixels of right-drag).
-pub const ZOOM_PER_STEP: f32 = 0.9;
+pub use nerf_asset::core::camera::{ORBIT_DEG_PER_PX, ZOOM_PER_STEP};
 
 /// The orbit camera a viewer moves. `home` is the asset's default orbit (R returns to it).
 #[derive(Debug, Clone, PartialEq)]

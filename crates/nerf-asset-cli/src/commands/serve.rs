@@ -18,7 +18,7 @@ pub struct Args {
     /// Address to bind; anything but 127.0.0.1 / ::1 makes the files reachable from other machines.
     #[arg(long, default_value = "127.0.0.1")]
     pub host: String,
-    /// Open the page in the default browser.
+    /// Open the page in the browser ($BROWSER when set, else the desktop's default).
     #[arg(long)]
     pub open: bool,
     /// Where index thumbnails are cached (default: nerf-asset-thumbs in the system temp dir;
@@ -48,7 +48,44 @@ pub fn run(args: &Args) -> Result<Status> {
     Ok(Status::Success)
 }
 
+/// Opens `url` with `$BROWSER` when set (as Python's webbrowser and xdg-open read it: the
+/// first `:`-separated command, `%s` replaced by the URL or the URL appended), else the
+/// platform's opener.
 fn open_browser(url: &str) -> Result<()> {
+    let (program, args) = match std::env::var("BROWSER")
+        .ok()
+        .and_then(|b| browser_command(&b, url))
+    {
+        Some(c) => c,
+        None => platform_opener(url),
+    };
+    std::process::Command::new(&program)
+        .args(&args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .with_context(|| format!("starting {program}"))?;
+    Ok(())
+}
+
+/// `$BROWSER`'s first command as program and arguments; `None` when it names none.
+fn browser_command(browser: &str, url: &str) -> Option<(String, Vec<String>)> {
+    let first = browser.split(':').map(str::trim).find(|c| !c.is_empty())?;
+    let mut words = first.split_whitespace().map(str::to_string);
+    let program = words.next()?;
+    let mut args: Vec<String> = words.collect();
+    if args.iter().any(|a| a.contains("%s")) {
+        for a in &mut args {
+            *a = a.replace("%s", url);
+        }
+    } else {
+        args.push(url.to_string());
+    }
+    Some((program, args))
+}
+
+fn platform_opener(url: &str) -> (String, Vec<String>) {
     let (program, pre): (&str, &[&str]) = if cfg!(target_os = "macos") {
         ("open", &[])
     } else if cfg!(windows) {
@@ -56,12 +93,26 @@ fn open_browser(url: &str) -> Result<()> {
     } else {
         ("xdg-open", &[])
     };
-    std::process::Command::new(program)
-        .args(pre)
-        .arg(url)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .with_context(|| format!("starting {program}"))?;
-    Ok(())
+    let mut args: Vec<String> = pre.iter().map(|s| s.to_string()).collect();
+    args.push(url.to_string());
+    (program.to_string(), args)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn browser_variable_forms() {
+        let url = "http://127.0.0.1:1/";
+        assert_eq!(
+            browser_command("firefox", url),
+            Some(("firefox".into(), vec![url.into()]))
+        );
+        assert_eq!(
+            browser_command("chromium --new-window %s:firefox", url),
+            Some(("chromium".into(), vec!["--new-window".into(), url.into()]))
+        );
+        assert_eq!(browser_command(" : ", url), None);
+    }
 }
