@@ -44,9 +44,10 @@ fn bad(option: &'static str, message: String) -> Error {
 }
 
 impl FrameRequest {
-    /// Checks every value (finite, in range), applies the asset's defaults and clamps the
-    /// orbit to the asset's ranges unless `camera.unclamped`.
-    pub fn resolve(&self, asset: &Asset) -> Result<ResolvedFrame, Error> {
+    /// Checks every value given (finite, in range) without an asset: what a front end can
+    /// refuse before it opens the file. `CoreError::Option`'s `option` names the field
+    /// (`dist`, `fov`, `color_temperature`, `size`, `spp`, ...).
+    pub fn check(&self) -> Result<(), Error> {
         let c = &self.camera;
         if c.width == 0 || c.height == 0 {
             return Err(bad(
@@ -63,8 +64,8 @@ impl FrameRequest {
             ("gamma", self.gamma),
             ("color_temperature", self.color_temperature),
         ] {
-            if v.is_some_and(|v| !v.is_finite()) {
-                return Err(bad(name, "is not a finite number".into()));
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return Err(bad(name, format!("{v} is not a finite number")));
             }
         }
         if let Some(l) = c.lookat {
@@ -92,15 +93,26 @@ impl FrameRequest {
                 ));
             }
         }
+        if let Some(spp) = self.spp {
+            let n = (spp as f64).sqrt().round() as u32;
+            if spp == 0 || n * n != spp {
+                return Err(bad(
+                    "spp",
+                    format!("{spp} is not a perfect square (1, 4, 9, 16, ...)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// [`FrameRequest::check`], then applies the asset's defaults and clamps the orbit to
+    /// the asset's ranges unless `camera.unclamped`.
+    pub fn resolve(&self, asset: &Asset) -> Result<ResolvedFrame, Error> {
+        self.check()?;
+        let c = &self.camera;
         let mut options = RenderOptions::from_asset(asset);
         if let Some(spp) = self.spp {
             options.spp = spp;
-        }
-        if options.spp_side().is_none() {
-            return Err(bad(
-                "spp",
-                format!("{} is not a positive perfect square", options.spp),
-            ));
         }
         options.distance_skip = !self.no_skip;
         options.occupancy_skip = !self.no_skip;
@@ -198,6 +210,8 @@ mod tests {
             set(&mut r);
             let e = r.resolve(&a).unwrap_err().to_string();
             assert!(e.contains(option), "{option}: {e}");
+            // The same refusal before any asset is opened.
+            assert_eq!(r.check().unwrap_err().to_string(), e);
         }
     }
 }

@@ -1,8 +1,8 @@
 //! The flags `render` and `view` share: image size, samples, camera, colour, node, backend,
 //! skips. One struct flattened into both, so the two commands read and check them alike.
 
-use anyhow::{bail, Result};
-use nerf_asset::CameraRequest;
+use anyhow::{anyhow, Result};
+use nerf_asset::{CameraRequest, CoreError, FrameRequest};
 
 use crate::compute::ComputeArgs;
 
@@ -62,41 +62,26 @@ pub struct ShotArgs {
 }
 
 impl ShotArgs {
-    /// Range checks clap cannot express; each message names the flag.
+    /// Range checks clap cannot express: the engine's own [`FrameRequest::check`] (the
+    /// server's /render and the viewer apply the same), its messages naming our flags, plus
+    /// the CLI's image-size cap.
     pub fn check(&self) -> Result<()> {
         super::common::check_image_args(self.width, self.height, self.spp)?;
-        if !(self.fov > 0.0 && self.fov < 180.0) {
-            bail!("--fov: {} must be in (0, 180) degrees", self.fov);
+        self.frame().check().map_err(flag_error)
+    }
+
+    /// The frame these flags ask for (no depth).
+    pub fn frame(&self) -> FrameRequest {
+        FrameRequest {
+            camera: self.camera(),
+            background: self.background,
+            exposure: self.exposure,
+            gamma: self.gamma,
+            color_temperature: self.color_temperature,
+            spp: Some(self.spp),
+            no_skip: self.no_skip,
+            depth: false,
         }
-        for (name, v) in [
-            ("--dist", self.dist),
-            ("--elev", self.elev),
-            ("--azim", self.azim),
-            ("--exposure", self.exposure),
-            ("--gamma", self.gamma),
-            ("--color-temperature", self.color_temperature),
-        ] {
-            if let Some(v) = v {
-                if !v.is_finite() {
-                    bail!("{name}: {v} is not a finite number");
-                }
-            }
-        }
-        if self.gamma.is_some_and(|g| g <= 0.0) {
-            bail!("--gamma: must be > 0");
-        }
-        if self.color_temperature.is_some_and(|t| t <= 0.0) {
-            bail!("--color-temperature: must be > 0");
-        }
-        if self.dist.is_some_and(|d| d <= 0.0) {
-            bail!("--dist: must be > 0");
-        }
-        if let Some(b) = self.background {
-            if b.iter().any(|c| !(0.0..=1.0).contains(c)) {
-                bail!("--background: {},{},{} is outside [0, 1]", b[0], b[1], b[2]);
-            }
-        }
-        Ok(())
     }
 
     /// The camera these flags ask for; the engine fills the asset's defaults and clamps.
@@ -111,6 +96,20 @@ impl ShotArgs {
             height: self.height,
             unclamped: self.unclamped,
         }
+    }
+}
+
+/// The engine's option error as the flag the user typed (`dist` -> `--dist`).
+fn flag_error(e: nerf_asset::Error) -> anyhow::Error {
+    match e {
+        nerf_asset::Error::Core(CoreError::Option { option, message }) => {
+            let flag = match option {
+                "size" => "width/--height".to_string(),
+                o => o.replace('_', "-"),
+            };
+            anyhow!("--{flag}: {message}")
+        }
+        other => other.into(),
     }
 }
 
@@ -135,6 +134,36 @@ pub fn parse_vec3(s: &str) -> std::result::Result<[f32; 3], String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        shot: ShotArgs,
+    }
+
+    fn check(args: &[&str]) -> Result<()> {
+        let cli = Cli::try_parse_from(std::iter::once("t").chain(args.iter().copied()))
+            .map_err(|e| anyhow!("{e}"))?;
+        cli.shot.check()
+    }
+
+    #[test]
+    fn checks_name_the_flag() {
+        assert!(check(&[]).is_ok());
+        for (args, flag) in [
+            (&["--dist", "-1"][..], "--dist:"),
+            (&["--fov", "180"][..], "--fov:"),
+            (&["--gamma", "0"][..], "--gamma:"),
+            (&["--color-temperature", "-5"][..], "--color-temperature:"),
+            (&["--background", "2,0,0"][..], "--background:"),
+            (&["--spp", "3"][..], "--spp:"),
+            (&["--width", "0"][..], "--width/--height:"),
+        ] {
+            let e = check(args).unwrap_err().to_string();
+            assert!(e.starts_with(flag), "{args:?}: {e}");
+        }
+    }
 
     #[test]
     fn vec3_parsing() {
