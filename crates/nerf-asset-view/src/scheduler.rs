@@ -13,6 +13,11 @@ pub const MIN_SCALE: f32 = 1.0 / 16.0;
 const FIRST_SCALE: f32 = 0.25;
 /// Weight of the newest measurement in the running rays/s estimate.
 const RATE_WEIGHT: f64 = 0.5;
+/// The share of the target an interactive frame is sized for. Sized for all of it, the
+/// median frame landed just over the target (33.8 ms for 33.3 on the 2-core VM under Xvfb:
+/// small frames render fewer rays per second than the estimate from larger ones, and the
+/// presenting thread competes for the cores); 85% leaves room for that jitter.
+const HEADROOM: f64 = 0.85;
 
 /// What a frame is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -155,7 +160,7 @@ impl Scheduler {
         let Some(rate) = self.rays_per_s else {
             return FIRST_SCALE;
         };
-        let budget = rate * self.target.as_secs_f64();
+        let budget = rate * self.target.as_secs_f64() * HEADROOM;
         let s = (budget / (width as f64 * height as f64)).sqrt() as f32;
         s.clamp(MIN_SCALE, 1.0)
     }
@@ -173,12 +178,12 @@ mod tests {
         let first = s.next(800, 800).unwrap();
         assert_eq!((first.width, first.stage), (200, Stage::Moving));
         // Input during the frame: stays moving, and the next size is from the rate:
-        // 40000 rays in 20 ms = 2e6 rays/s; 33.3 ms holds 66667 rays = 258 x 258.
+        // 40000 rays in 20 ms = 2e6 rays/s; 85% of 33.3 ms holds 56667 rays = 238 x 238.
         s.input(None);
         s.finished(&first, 20 * MS, 800, 800);
         assert_eq!(s.stage(), Stage::Moving);
         let next = s.next(800, 800).unwrap();
-        assert!((255..=260).contains(&next.width), "{next:?}");
+        assert!((236..=240).contains(&next.width), "{next:?}");
         assert_eq!(next.width, next.height);
         // A very slow backend stops at the smallest scale, a fast one at full size.
         let mut slow = Scheduler::new(DEFAULT_TARGET, 1);
