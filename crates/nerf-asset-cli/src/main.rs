@@ -9,6 +9,7 @@ mod compute;
 mod exit;
 mod output;
 mod progress;
+mod timings;
 
 use std::process::ExitCode;
 

@@ -341,6 +341,59 @@ fn render_writes_png_and_depth() {
     assert_one_line_failure(&out, 2, "--turntable");
 }
 
+/// `--png-compression` changes the file, never the pixels; `--timings` prints every phase.
+#[test]
+fn png_compression_and_timings() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = fixture("valid/two-spheres.gltf");
+    let mut files = Vec::new();
+    for level in ["fast", "balanced", "smallest"] {
+        let png = dir.path().join(format!("{level}.png"));
+        let out = run([
+            "render".as_ref(),
+            f.as_os_str(),
+            "-o".as_ref(),
+            png.as_os_str(),
+            "--width".as_ref(),
+            "48".as_ref(),
+            "--height".as_ref(),
+            "32".as_ref(),
+            "--backend".as_ref(),
+            "cpu".as_ref(),
+            "--png-compression".as_ref(),
+            level.as_ref(),
+            "--timings".as_ref(),
+        ]);
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        let line = out
+            .stderr
+            .lines()
+            .find(|l| l.starts_with("timings: "))
+            .unwrap_or_else(|| panic!("no timings line in {:?}", out.stderr));
+        for phase in [
+            "read", "parse", "decode", "validate", "prepare", "render", "encode", "write",
+        ] {
+            assert!(line.contains(&format!("{phase} ")), "{phase}: {line}");
+        }
+        files.push(png);
+    }
+    let fast = read_rgb8(&files[0]);
+    for other in &files[1..] {
+        assert_eq!(read_rgb8(other), fast, "{}", other.display());
+    }
+    let size = |p: &Path| std::fs::metadata(p).unwrap().len();
+    assert!(size(&files[2]) <= size(&files[0]));
+    let out = run([
+        "render".as_ref(),
+        f.as_os_str(),
+        "-o".as_ref(),
+        dir.path().join("x.png").as_os_str(),
+        "--png-compression".as_ref(),
+        "tiny".as_ref(),
+    ]);
+    assert_one_line_failure(&out, 2, "--png-compression");
+}
+
 /// An 8-bit RGB PNG's pixels, row-major, in [0, 1].
 fn read_rgb8(path: &Path) -> Vec<[f32; 3]> {
     let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));

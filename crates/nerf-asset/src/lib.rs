@@ -106,7 +106,10 @@ pub use nerf_asset_core::{
 };
 pub use nerf_asset_format::{FormatError, Limits};
 pub use orbit::{CameraRanges, UNCLAMPED_ELEV_LIMIT};
-pub use png::{encode_png, quantize16, quantize8, save_png, BitDepth, FloatImage, PngError};
+pub use png::{
+    encode_png, encode_png_with, quantize16, quantize8, save_png, BitDepth, FloatImage,
+    PngCompression, PngError,
+};
 pub use scene::Scene;
 
 /// Errors of the engine. Backend and core errors stay typed ([`Error::Backend`] carries

@@ -17,6 +17,28 @@ pub enum BitDepth {
     Sixteen,
 }
 
+/// How hard the PNG's deflate stream is compressed. The pixels are the same whichever.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PngCompression {
+    /// fdeflate's PNG-tuned fast mode: the default, a few milliseconds for a frame.
+    #[default]
+    Fast,
+    /// The png crate's balanced level (its own default).
+    Balanced,
+    /// The smallest file, at several times the encoding time.
+    Smallest,
+}
+
+impl PngCompression {
+    fn level(self) -> png::Compression {
+        match self {
+            PngCompression::Fast => png::Compression::Fast,
+            PngCompression::Balanced => png::Compression::Balanced,
+            PngCompression::Smallest => png::Compression::High,
+        }
+    }
+}
+
 /// Why pixels could not be encoded.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -104,8 +126,17 @@ impl<'a> FloatImage<'a> {
     }
 }
 
-/// Encodes a float image as PNG bytes with an sRGB chunk.
+/// Encodes a float image as PNG bytes with an sRGB chunk, [`PngCompression::Fast`].
 pub fn encode_png(img: FloatImage<'_>, depth: BitDepth) -> Result<Vec<u8>, PngError> {
+    encode_png_with(img, depth, PngCompression::default())
+}
+
+/// [`encode_png`] at a chosen compression.
+pub fn encode_png_with(
+    img: FloatImage<'_>,
+    depth: BitDepth,
+    compression: PngCompression,
+) -> Result<Vec<u8>, PngError> {
     img.check()?;
     let mut out = Vec::new();
     {
@@ -117,6 +148,7 @@ pub fn encode_png(img: FloatImage<'_>, depth: BitDepth) -> Result<Vec<u8>, PngEr
             _ => png::ColorType::Rgba,
         });
         enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        enc.set_compression(compression.level());
         let bytes: Vec<u8> = match depth {
             BitDepth::Eight => {
                 enc.set_depth(png::BitDepth::Eight);
@@ -160,4 +192,48 @@ pub fn save_png(image: &Image, path: impl AsRef<Path>) -> Result<(), Error> {
     tmp.write_all(&bytes).map_err(io)?;
     tmp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn decode(bytes: &[u8]) -> Vec<u8> {
+        let mut reader = png::Decoder::new(std::io::Cursor::new(bytes))
+            .read_info()
+            .unwrap();
+        let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        buf.truncate(info.buffer_size());
+        buf
+    }
+
+    #[test]
+    fn every_compression_gives_the_same_pixels() {
+        // A smooth gradient with some noise: compressible, not trivially.
+        let (w, h) = (64u32, 48u32);
+        let data: Vec<f32> = (0..w * h * 3)
+            .map(|i| ((i % 97) as f32 / 97.0 + (i / 192) as f32 / 48.0) * 0.5)
+            .collect();
+        let img = FloatImage {
+            width: w,
+            height: h,
+            channels: 3,
+            data: &data,
+        };
+        let fast = encode_png_with(img, BitDepth::Eight, PngCompression::Fast).unwrap();
+        let small = encode_png_with(img, BitDepth::Eight, PngCompression::Smallest).unwrap();
+        let balanced = encode_png_with(img, BitDepth::Eight, PngCompression::Balanced).unwrap();
+        assert_eq!(encode_png(img, BitDepth::Eight).unwrap(), fast);
+        let pixels = decode(&fast);
+        assert_eq!(pixels.len(), (w * h * 3) as usize);
+        assert_eq!(decode(&small), pixels);
+        assert_eq!(decode(&balanced), pixels);
+        assert!(
+            small.len() <= fast.len(),
+            "{} > {}",
+            small.len(),
+            fast.len()
+        );
+    }
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use nerf_asset::{Control, FrameRequest, Image, RenderStats, Scene};
+use nerf_asset::{Control, FrameRequest, Image, PngCompression, RenderStats, Scene};
 use nerf_asset_tools::images::{self, BitDepth, FloatImage};
 
 use super::common;
@@ -13,6 +13,7 @@ use super::shot::ShotArgs;
 use crate::exit::Status;
 use crate::output;
 use crate::progress::{self, duration};
+use crate::timings::Phases;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -38,9 +39,32 @@ pub struct Args {
     /// Turntable frames per second (GIF and MP4).
     #[arg(long, default_value_t = 24)]
     pub fps: u32,
+    /// PNG compression: fast (default), balanced, or smallest (the smallest file, slower).
+    #[arg(long, value_enum, default_value_t = Compression::Fast)]
+    pub png_compression: Compression,
+    /// Print where the time went, phase by phase, on stderr.
+    #[arg(long)]
+    pub timings: bool,
     /// Overwrite existing outputs.
     #[arg(long)]
     pub force: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Compression {
+    Fast,
+    Balanced,
+    Smallest,
+}
+
+impl From<Compression> for PngCompression {
+    fn from(c: Compression) -> PngCompression {
+        match c {
+            Compression::Fast => PngCompression::Fast,
+            Compression::Balanced => PngCompression::Balanced,
+            Compression::Smallest => PngCompression::Smallest,
+        }
+    }
 }
 
 /// What the turntable output is, by OUT's name.
@@ -114,16 +138,21 @@ pub fn run(args: &Args) -> Result<Status> {
         ensure_ffmpeg()?;
     }
 
+    let mut phases = Phases::default();
+    let t_open = Instant::now();
     let file = common::open(&args.file)?;
+    phases.load(t_open.elapsed(), &file.timings);
     let node = file.node(args.shot.node)?;
     let asset = &node.asset;
     let conventions = args.shot.compute.conventions()?;
+    let t_prepare = Instant::now();
     let mut scene = args
         .shot
         .compute
         .engine()?
         .prepare(asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
+    phases.add("prepare", t_prepare.elapsed());
 
     // The frame request is the facade's: `serve`'s /render resolves the same way.
     let mut request = FrameRequest {
@@ -183,11 +212,16 @@ pub fn run(args: &Args) -> Result<Status> {
         let image = scene.render(&camera, &options, &control)?;
         render_time += t.elapsed();
         stats.add(&image.stats);
+        let level = args.png_compression.into();
+        let t_encode = Instant::now();
         match sink {
-            Sink::Png => staged.write(&args.output, &encode_frame(&image, args.alpha, depth)?)?,
+            Sink::Png => staged.write(
+                &args.output,
+                &encode_frame(&image, args.alpha, depth, level)?,
+            )?,
             Sink::Frames => {
                 let path = frame_path(&args.output, i)?;
-                staged.write(&path, &encode_frame(&image, args.alpha, depth)?)?;
+                staged.write(&path, &encode_frame(&image, args.alpha, depth, level)?)?;
             }
             Sink::Gif => gif_frames.push(image.rgba),
             Sink::Mp4 => {
@@ -205,7 +239,7 @@ pub fn run(args: &Args) -> Result<Status> {
         }
         if let (Some(path), Some(d)) = (&args.depth, &image.depth) {
             let gray = images::depth_to_gray(d, 0.0);
-            let png = images::encode_png(
+            let png = nerf_asset::encode_png_with(
                 FloatImage {
                     width: args.shot.width,
                     height: args.shot.height,
@@ -213,11 +247,15 @@ pub fn run(args: &Args) -> Result<Status> {
                     data: &gray,
                 },
                 BitDepth::Sixteen,
+                level,
             )?;
             staged.write(path, &png)?;
         }
+        phases.add("encode", t_encode.elapsed());
     }
+    phases.add("render", render_time);
     bar.finish_and_clear();
+    let t_write = Instant::now();
     staged.publish()?;
     match sink {
         Sink::Gif => {
@@ -231,6 +269,10 @@ pub fn run(args: &Args) -> Result<Status> {
             }
         }
         _ => {}
+    }
+    phases.add("write", t_write.elapsed());
+    if args.timings {
+        phases.print(start.elapsed());
     }
     print_summary(
         args,
@@ -264,7 +306,12 @@ fn frame_path(pattern: &Path, i: usize) -> Result<PathBuf> {
         .with_context(|| format!("{}: bad frame pattern", pattern.display()))
 }
 
-fn encode_frame(image: &Image, alpha: bool, depth: BitDepth) -> Result<Vec<u8>> {
+fn encode_frame(
+    image: &Image,
+    alpha: bool,
+    depth: BitDepth,
+    level: PngCompression,
+) -> Result<Vec<u8>> {
     let rgb;
     let (channels, data) = if alpha {
         (4, &image.rgba[..])
@@ -272,7 +319,7 @@ fn encode_frame(image: &Image, alpha: bool, depth: BitDepth) -> Result<Vec<u8>> 
         rgb = images::rgba_to_rgb(&image.rgba);
         (3, &rgb[..])
     };
-    Ok(images::encode_png(
+    Ok(nerf_asset::encode_png_with(
         FloatImage {
             width: image.width,
             height: image.height,
@@ -280,6 +327,7 @@ fn encode_frame(image: &Image, alpha: bool, depth: BitDepth) -> Result<Vec<u8>> 
             data,
         },
         depth,
+        level,
     )?)
 }
 
