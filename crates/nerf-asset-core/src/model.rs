@@ -4,6 +4,8 @@
 //! every backend (weight unpacking, bbox order, `q_tau`, step length) are made once, here,
 //! on the CPU (SEMANTICS.md sections 3, 8 and 9).
 
+use std::sync::Arc;
+
 use glam::Vec3;
 use half::f16;
 use nerf_asset_format::{mlp, Asset, Grid, Layer};
@@ -32,12 +34,14 @@ pub struct Model {
     pub table_size: usize,
     pub features: usize,
     pub res: Vec<u32>,
-    /// `table[(l * T + t) * F + f]`, as stored (decode with `f16::to_f32`, exact).
-    pub table: Vec<f16>,
+    /// `table[(l * T + t) * F + f]`, as stored (decode with `f16::to_f32`, exact). The
+    /// table and the grids are shared (`Arc`): backends and scenes keep the model without
+    /// copying the hundreds of MiB a full-size asset holds.
+    pub table: Arc<Vec<f16>>,
     pub spatial: Vec<DenseLayer>,
     pub vdep: Vec<DenseLayer>,
-    pub density: Grid,
-    pub distance: Grid,
+    pub density: Arc<Grid>,
+    pub distance: Arc<Grid>,
     pub sigma_threshold: f32,
     /// SEMANTICS.md section 8: smallest q with `density_max * q / 255 > ln(sigma_threshold)`; 256 if none.
     pub q_tau: u32,
@@ -170,11 +174,11 @@ impl Model {
             table_size,
             features,
             res: asset.hash_grid.res.clone(),
-            table: asset.hash_grid.table.clone(),
+            table: Arc::new(asset.hash_grid.table.clone()),
             spatial,
             vdep,
-            density: asset.density.clone(),
-            distance: asset.distance.clone(),
+            density: Arc::new(asset.density.clone()),
+            distance: Arc::new(asset.distance.clone()),
             sigma_threshold: asset.sigma_threshold,
             q_tau: q_tau(asset.density.max, asset.sigma_threshold),
             bbox_min,

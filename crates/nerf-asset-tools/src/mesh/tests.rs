@@ -515,7 +515,7 @@ fn sphere_asset_reconstructs_on_the_cpu_backend() {
     // An unbaked (all-empty) density grid shows nothing: nothing is reconstructed unless
     // the skip is off.
     let mut blank = model.clone();
-    blank.density.data.fill(0);
+    std::sync::Arc::make_mut(&mut blank.density).data.fill(0);
     let none = reconstruct(&cpu, &prepared, &blank, &options, &mut |_| {}).unwrap();
     assert_eq!(none.face_count(), 0);
 }

@@ -101,6 +101,8 @@ pub fn build(
     l.b[0] = tau - lambda * pivot;
     let table = model.table.clone();
     drop(model);
+    // The model held the only other reference: take the table back without a copy.
+    let table = std::sync::Arc::try_unwrap(table).unwrap_or_else(|shared| (*shared).clone());
     Ok(assemble::asset(
         shape,
         shape.res.clone(),
