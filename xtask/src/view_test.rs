@@ -281,9 +281,20 @@ fn captures_match_render(
     }
     let presented = stats["presented"].as_u64().unwrap_or(0);
     ensure!(presented > 0, "{name}: the window presented no frame");
+    // wgpu frames are drawn from the window's device (never read back to be shown); CPU
+    // frames are uploaded images. The captures above read a device frame back once each.
+    let frames = stats["frames"].as_array().context("stats: frames")?;
+    let on_device = frames.iter().filter(|f| f["on_device"] == true).count();
+    let want = if backend == "wgpu" { frames.len() } else { 0 };
+    ensure!(
+        !frames.is_empty() && on_device == want,
+        "{name}: {on_device} of {} frames drawn from the device, expected {want}",
+        frames.len()
+    );
     Ok(format!(
-        "{backend}: 3 captures = render (mean diff <= {:.3}/255), {presented} frames presented",
-        worst
+        "{backend}: 3 captures = render (mean diff <= {:.3}/255), {presented} frames presented, {on_device}/{} drawn from the device",
+        worst,
+        frames.len()
     ))
 }
 

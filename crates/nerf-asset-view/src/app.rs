@@ -16,12 +16,13 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop, EventLoopProxy}
 use winit::window::WindowId;
 
 use crate::controller::Controller;
+use crate::device_frame::DeviceFrame;
 use crate::gfx::Gfx;
 use crate::keys::Key;
 use crate::scheduler::{Job, Scheduler, Stage};
 use crate::script::{Event, Script, Settings, Wait};
 use crate::stats::{self, Stats};
-use crate::worker::{self, Loaded, RenderFailure, Reply, Request};
+use crate::worker::{self, Frame, Loaded, RenderFailure, Reply, Request};
 use crate::{ViewError, ViewOptions};
 
 mod panel;
@@ -56,7 +57,7 @@ struct InFlight {
 
 /// The frame on screen and what it was rendered from.
 struct Shown {
-    image: Image,
+    frame: Frame,
     job: Job,
     orbit: OrbitParams,
     options: RenderOptions,
@@ -93,11 +94,8 @@ pub fn run(opts: ViewOptions) -> Result<(), ViewError> {
     let (tx, rx) = worker::spawn(opts.conventions, opts.backend, move || {
         let _ = proxy.send_event(Wake);
     });
-    tx.send(Request::Open {
-        path: opts.file.clone(),
-        node: opts.node,
-    })
-    .map_err(|_| ViewError::Window("the render thread stopped".into()))?;
+    // The file is opened once the window's device exists (App::resumed), so a wgpu scene is
+    // prepared on that device.
     let mut app = App::new(
         opts,
         start,
@@ -120,6 +118,8 @@ struct App {
     _proxy: EventLoopProxy<Wake>,
     gfx: Option<Gfx>,
     texture: Option<egui::TextureHandle>,
+    /// The last wgpu frame, drawn from the device (then `texture` is None).
+    device_frame: Option<DeviceFrame>,
     start_orbit: OrbitParams,
     options: RenderOptions,
     loaded: Option<Loaded>,
@@ -169,6 +169,7 @@ impl App {
             _proxy: proxy,
             gfx: None,
             texture: None,
+            device_frame: None,
             start_orbit,
             options,
             loaded: None,
@@ -297,7 +298,7 @@ impl App {
                     return;
                 };
                 match result {
-                    Ok(image) => self.on_frame(flight, image, elapsed),
+                    Ok(frame) => self.on_frame(flight, frame, elapsed),
                     Err(RenderFailure::Cancelled) => self.stats.cancelled += 1,
                     Err(RenderFailure::Failed(m)) => {
                         self.render_failed = true;
@@ -358,7 +359,7 @@ impl App {
         self.loaded = Some(loaded);
     }
 
-    fn on_frame(&mut self, flight: InFlight, image: Image, elapsed: Duration) {
+    fn on_frame(&mut self, flight: InFlight, frame: Frame, elapsed: Duration) {
         let (w, h) = self.view_size();
         self.sched.finished(&flight.job, elapsed, w, h);
         let now = Instant::now();
@@ -373,6 +374,7 @@ impl App {
                 .loaded
                 .as_ref()
                 .map_or(String::new(), |l| l.backend.to_string()),
+            on_device: matches!(frame, Frame::Device(_)),
             rss_bytes: stats::rss_bytes(),
         });
         let full = flight.job.width == w && flight.job.height == h;
@@ -388,9 +390,18 @@ impl App {
                 .convergence_s
                 .push((now - self.last_input).as_secs_f64());
         }
-        self.upload(&image);
+        match &frame {
+            Frame::Host(image) => {
+                self.upload(image);
+                self.device_frame = None;
+            }
+            Frame::Device(d) => {
+                self.device_frame = Some(d.clone());
+                self.texture = None;
+            }
+        }
         self.shown = Some(Shown {
-            image,
+            frame,
             job: flight.job,
             orbit: flight.orbit,
             options: flight.options,
@@ -441,23 +452,32 @@ impl App {
     /// Writes the converged view as `render` writes a PNG (8-bit RGB, sRGB chunk).
     fn write_screenshot(&mut self, path: &Path, record: bool) {
         let Some(shown) = &self.shown else { return };
-        let rgb: Vec<f32> = shown
-            .image
-            .rgba
-            .chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .collect();
-        let result = nerf_asset::encode_png(
-            nerf_asset::FloatImage {
-                width: shown.image.width,
-                height: shown.image.height,
-                channels: 3,
-                data: &rgb,
-            },
-            nerf_asset::BitDepth::Eight,
-        )
-        .map_err(|e| e.to_string())
-        .and_then(|bytes| std::fs::write(path, bytes).map_err(|e| e.to_string()));
+        let (width, height) = shown.frame.size();
+        // A device frame is read back here, once, for the file.
+        let rgba = match (&shown.frame, &self.gfx) {
+            (Frame::Host(image), _) => Ok(image.rgba.clone()),
+            (Frame::Device(d), Some(gfx)) => {
+                crate::device_frame::read_pixels(&gfx.device, &gfx.queue, d)
+            }
+            (Frame::Device(_), None) => Err("no window device".to_string()),
+        };
+        let result = rgba.and_then(|rgba| {
+            let rgb: Vec<f32> = rgba
+                .chunks_exact(4)
+                .flat_map(|p| [p[0], p[1], p[2]])
+                .collect();
+            nerf_asset::encode_png(
+                nerf_asset::FloatImage {
+                    width,
+                    height,
+                    channels: 3,
+                    data: &rgb,
+                },
+                nerf_asset::BitDepth::Eight,
+            )
+            .map_err(|e| e.to_string())
+            .and_then(|bytes| std::fs::write(path, bytes).map_err(|e| e.to_string()))
+        });
         let capture = stats::Capture {
             path: path.to_path_buf(),
             dist: shown.orbit.dist,
@@ -465,8 +485,8 @@ impl App {
             azim: shown.orbit.azim,
             lookat: shown.orbit.lookat,
             fov: shown.orbit.fov_deg,
-            width: shown.image.width,
-            height: shown.image.height,
+            width,
+            height,
             spp: shown.options.spp,
             skips: shown.options.distance_skip,
             background: shown.options.background,
@@ -705,6 +725,14 @@ impl ApplicationHandler<Wake> for App {
                 return;
             }
         }
+        // The wgpu backend on the window's device; without it wgpu frames are read back.
+        match self.gfx.as_ref().map(Gfx::backend) {
+            Some(Ok(wgpu)) => self.send(Request::UseDevice(Box::new(wgpu))),
+            Some(Err(e)) => eprintln!("warning: the window's device cannot run the wgpu backend ({e}); wgpu frames are read back"),
+            None => {}
+        }
+        let (path, node) = (self.opts.file.clone(), self.opts.node);
+        self.send(Request::Open { path, node });
         let (w, h) = self.view_size();
         self.stats.window = [w, h];
         self.pump();

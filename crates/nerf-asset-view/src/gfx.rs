@@ -1,6 +1,7 @@
 //! The window's surface: a wgpu device presenting to the winit window, and egui painted on
-//! it. The 3D view is an egui texture (the engine's image, uploaded), so the view, the panel
-//! and the overlays are one egui frame.
+//! it. The same device runs the wgpu backend ([`Gfx::backend`]), so its frames are drawn
+//! from where they were rendered ([`crate::device_frame`]); the CPU backend's image is an
+//! uploaded egui texture. The view, the panel and the overlays are one egui frame.
 
 use std::sync::Arc;
 
@@ -11,8 +12,9 @@ use crate::ViewError;
 pub struct Gfx {
     pub window: Arc<Window>,
     surface: wgpu::Surface<'static>,
-    device: wgpu::Device,
-    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
     config: wgpu::SurfaceConfiguration,
     renderer: egui_wgpu::Renderer,
     pub egui: egui::Context,
@@ -29,14 +31,19 @@ impl Gfx {
             .create_surface(window.clone())
             .map_err(|e| err("creating the window surface", &e))?;
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::LowPower,
+            power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
             compatible_surface: Some(&surface),
             apply_limit_buckets: false,
         }))
         .map_err(|e| err("no GPU adapter can present to this window", &e))?;
+        // The adapter's own limits, as the wgpu backend asks for: a 512^3 density grid is one
+        // 128 MiB binding. Timestamps when offered (the backend reports GPU time with them).
+        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("nerf-asset-view surface"),
+            label: Some("nerf-asset-view"),
+            required_features: features,
+            required_limits: adapter.limits(),
             ..Default::default()
         }))
         .map_err(|e| err("request_device for the window", &e))?;
@@ -50,7 +57,13 @@ impl Gfx {
             .map_err(|e| err("no framebuffer format egui can paint on", &e))?;
         config.present_mode = wgpu::PresentMode::AutoVsync;
         surface.configure(&device, &config);
-        let renderer = egui_wgpu::Renderer::new(&device, config.format, Default::default());
+        let mut renderer = egui_wgpu::Renderer::new(&device, config.format, Default::default());
+        renderer
+            .callback_resources
+            .insert(crate::device_frame::FramePipeline::new(
+                &device,
+                config.format,
+            ));
         let egui = egui::Context::default();
         let state = egui_winit::State::new(
             egui.clone(),
@@ -63,6 +76,7 @@ impl Gfx {
         Ok(Gfx {
             window,
             surface,
+            info: adapter.get_info(),
             device,
             queue,
             config,
@@ -70,6 +84,12 @@ impl Gfx {
             egui,
             state,
         })
+    }
+
+    /// The wgpu backend on this window's device, so its frames never leave the GPU.
+    pub fn backend(&self) -> Result<nerf_asset::wgpu::Wgpu, String> {
+        nerf_asset::wgpu::Wgpu::with_device(&self.info, self.device.clone(), self.queue.clone())
+            .map_err(|e| e.to_string())
     }
 
     /// The view's size in physical pixels.

@@ -7,12 +7,14 @@
 //! What it is for: [`run`] with [`ViewOptions`]; the pure parts are public for tests and
 //! other viewers: [`controller`] (orbit camera state), [`scheduler`] (what to render next),
 //! [`script`] and [`stats`]. What it is not: an engine — rendering, clamping rules and the
-//! camera model are the facade's (`nerf-asset`); this crate names wgpu only for its window
-//! surface. Both backends' frames reach the window as an uploaded texture (the wgpu backend
-//! reads its image back first).
+//! camera model are the facade's (`nerf-asset`); this crate names wgpu only for its window:
+//! the surface, and drawing frames. The wgpu backend runs on the window's own device and
+//! renders into a buffer there that the view draws from ([`device_frame`]: no readback); the
+//! CPU backend's image is uploaded as a texture. The two switch at run time.
 
 mod app;
 pub mod controller;
+mod device_frame;
 mod gfx;
 mod keys;
 pub mod scheduler;

@@ -20,6 +20,8 @@ pub struct Frame {
     /// `moving`, `full` or `refine`.
     pub stage: &'static str,
     pub backend: String,
+    /// Drawn from the device buffer it was rendered into (a wgpu frame: no readback).
+    pub on_device: bool,
     /// Resident memory of the process when the frame was shown, bytes (Linux; 0 elsewhere).
     pub rss_bytes: u64,
 }

@@ -7,9 +7,11 @@ use std::time::{Duration, Instant, SystemTime};
 
 use glam::Vec3;
 use nerf_asset::{
-    AssetFile, BackendChoice, BackendKind, Camera, CameraRanges, CancelToken, Control, Conventions,
-    Engine, Image, OrbitParams, RenderOptions, Scene,
+    AnyBackend, AssetFile, BackendChoice, BackendKind, Camera, CameraRanges, CancelToken, Control,
+    Conventions, Engine, Image, OrbitParams, RenderOptions, Scene,
 };
+
+use crate::device_frame::DeviceFrame;
 
 /// What the window asks of the render thread.
 pub enum Request {
@@ -20,6 +22,9 @@ pub enum Request {
     Node(usize),
     /// Prepare the open asset on another backend.
     Backend(BackendChoice),
+    /// The wgpu backend on the window's device (sent before the first `Open`): wgpu scenes
+    /// are prepared on it and render their frames into its buffers.
+    UseDevice(Box<nerf_asset::wgpu::Wgpu>),
     Render {
         id: u64,
         camera: Camera,
@@ -33,9 +38,24 @@ pub enum Reply {
     Opened(Result<Box<Loaded>, String>),
     Rendered {
         id: u64,
-        result: Result<Image, RenderFailure>,
+        result: Result<Frame, RenderFailure>,
         elapsed: Duration,
     },
+}
+
+/// A rendered frame: the CPU's image, or a wgpu frame left on the window's device.
+pub enum Frame {
+    Host(Image),
+    Device(DeviceFrame),
+}
+
+impl Frame {
+    pub fn size(&self) -> (u32, u32) {
+        match self {
+            Frame::Host(i) => (i.width, i.height),
+            Frame::Device(d) => (d.width, d.height),
+        }
+    }
 }
 
 pub enum RenderFailure {
@@ -71,6 +91,8 @@ struct State {
     conventions: Conventions,
     cpu: Engine,
     wgpu: Option<Engine>,
+    /// The window's device, when the wgpu backend runs on it.
+    device: Option<wgpu::Device>,
     choice: BackendChoice,
     file: Option<AssetFile>,
     node: Option<usize>,
@@ -92,13 +114,16 @@ pub fn spawn(
                 conventions,
                 cpu: Engine::cpu(),
                 wgpu: None,
+                device: None,
                 choice,
                 file: None,
                 node: None,
                 scene: None,
             };
             while let Ok(req) = req_rx.recv() {
-                let reply = state.handle(req);
+                let Some(reply) = state.handle(req) else {
+                    continue;
+                };
                 if rep_tx.send(reply).is_err() {
                     break;
                 }
@@ -110,8 +135,15 @@ pub fn spawn(
 }
 
 impl State {
-    fn handle(&mut self, req: Request) -> Reply {
-        match req {
+    fn handle(&mut self, req: Request) -> Option<Reply> {
+        Some(match req {
+            Request::UseDevice(wgpu) => {
+                self.device = Some(wgpu.device().clone());
+                // `auto` still falls back to the CPU on a device fault.
+                let fallback = self.choice == BackendChoice::Auto;
+                self.wgpu = Some(Engine::from_backend(AnyBackend::Wgpu(*wgpu), fallback));
+                return None;
+            }
             Request::Open { path, node } => Reply::Opened(self.open(path, node).map(Box::new)),
             Request::Node(n) => {
                 let (file, choice) = (self.file.clone(), self.choice);
@@ -138,8 +170,18 @@ impl State {
                     None => Err(RenderFailure::Failed("no asset is prepared".into())),
                     Some(scene) => {
                         let control = Control::new().cancel(&token);
-                        match scene.render(&camera, &options, &control) {
-                            Ok(image) => Ok(image),
+                        let frame = match (&self.device, scene.kind()) {
+                            // On the window's device: the frame stays there.
+                            (Some(device), BackendKind::Wgpu) => {
+                                let f = DeviceFrame::allocate(device, camera.width, camera.height);
+                                scene
+                                    .render_to_buffer(&camera, &options, &control, &f.buffer)
+                                    .map(|_| Frame::Device(f))
+                            }
+                            _ => scene.render(&camera, &options, &control).map(Frame::Host),
+                        };
+                        match frame {
+                            Ok(f) => Ok(f),
                             Err(e) if e.is_cancelled() => Err(RenderFailure::Cancelled),
                             Err(e) => Err(RenderFailure::Failed(e.to_string())),
                         }
@@ -151,7 +193,7 @@ impl State {
                     elapsed: t.elapsed(),
                 }
             }
-        }
+        })
     }
 
     fn open(&mut self, path: PathBuf, node: Option<usize>) -> Result<Loaded, String> {

@@ -186,6 +186,28 @@ impl Gpu {
         .map_err(|e| {
             BackendError::NoAdapter(format!("{}: request_device failed: {e}", info.name))
         })?;
+        Gpu::wrap(&info, limits, timestamps, device, queue)
+    }
+
+    /// A device someone else opened (a window's, so frames can stay on it): its own limits
+    /// and features are what the backend may use.
+    pub fn from_device(
+        info: &wgpu::AdapterInfo,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> Result<Gpu, BackendError> {
+        let limits = device.limits();
+        let timestamps = device.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        Gpu::wrap(info, limits, timestamps, device, queue)
+    }
+
+    fn wrap(
+        info: &wgpu::AdapterInfo,
+        limits: wgpu::Limits,
+        timestamps: bool,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> Result<Gpu, BackendError> {
         let lost = Arc::new(Mutex::new(None));
         let lost_cb = lost.clone();
         device.set_device_lost_callback(move |reason, msg| {
@@ -207,7 +229,7 @@ impl Gpu {
         Ok(Gpu {
             device,
             queue,
-            adapter: AdapterSummary::from_info(&info),
+            adapter: AdapterSummary::from_info(info),
             limits,
             timestamps,
             lost,

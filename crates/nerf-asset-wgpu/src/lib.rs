@@ -33,7 +33,9 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 use glam::Vec3;
-use nerf_asset_core::{Backend, BackendError, Camera, Control, Image, Model, RenderOptions};
+use nerf_asset_core::{
+    Backend, BackendError, Camera, Control, Image, Model, RenderOptions, RenderStats,
+};
 use wgpu::util::DeviceExt;
 
 use context::Gpu;
@@ -42,6 +44,8 @@ use dispatch::launch;
 use layout::{JobParams, ModelParams};
 use pipelines::{Kernels, Layouts, Stage};
 pub use render::{RenderTiming, WaveCosts};
+/// The wgpu this backend is built on, for callers that hand it their own device or buffers.
+pub use wgpu;
 
 /// Items per launch for the stage probes (bounded further by the buffer limits).
 const MAX_BATCH: usize = 1 << 20;
@@ -101,15 +105,33 @@ impl Wgpu {
     }
 
     pub fn with_options(opts: &WgpuOptions) -> Result<Wgpu, BackendError> {
-        let gpu = Gpu::new(opts)?;
+        Ok(Wgpu::on(Gpu::new(opts)?))
+    }
+
+    /// The backend on a device the caller opened (e.g. the one a window presents with), so
+    /// that [`Wgpu::render_to_buffer`]'s frames can be drawn without leaving the GPU.
+    pub fn with_device(
+        info: &wgpu::AdapterInfo,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> Result<Wgpu, BackendError> {
+        Ok(Wgpu::on(Gpu::from_device(info, device, queue)?))
+    }
+
+    fn on(gpu: Gpu) -> Wgpu {
         let layouts = Layouts::new(&gpu.device);
-        Ok(Wgpu {
+        Wgpu {
             shared: Arc::new(Shared {
                 gpu,
                 layouts,
                 kernels: Mutex::new(HashMap::new()),
             }),
-        })
+        }
+    }
+
+    /// The device this backend runs on (buffers for [`Wgpu::render_to_buffer`] are made on it).
+    pub fn device(&self) -> &wgpu::Device {
+        &self.shared.gpu.device
     }
 
     /// The adapter this backend runs on.
@@ -170,6 +192,21 @@ impl Wgpu {
         options: &RenderOptions,
     ) -> Result<(Image, RenderTiming), BackendError> {
         render::render(m, camera, options, &Control::NONE)
+    }
+
+    /// Renders like [`Backend::render`] but leaves the pixels on the device: `target` (at
+    /// least `width * height * 16` bytes, `STORAGE` or not, with `COPY_DST`) receives
+    /// row-major RGBA f32, the values `render`'s image would hold. Nothing is read back but
+    /// the few words per batch that say how many rays still march. Depth is not produced.
+    pub fn render_to_buffer(
+        &self,
+        m: &WgpuModel,
+        camera: &Camera,
+        options: &RenderOptions,
+        control: &Control,
+        target: &wgpu::Buffer,
+    ) -> Result<RenderStats, BackendError> {
+        render::render_to_buffer(m, camera, options, control, target)
     }
 
     /// Raw spatial output like [`Backend::spatial`], plus the summed GPU time of the launches.

@@ -184,6 +184,41 @@ pub fn render(
     render_with(m, camera, o, control, round_budget(m), MAX_RAYS_PER_TILE)
 }
 
+/// [`render`] into a device buffer (see [`crate::Wgpu::render_to_buffer`]).
+pub fn render_to_buffer(
+    m: &WgpuModel,
+    camera: &Camera,
+    o: &RenderOptions,
+    control: &Control,
+    target: &wgpu::Buffer,
+) -> Result<RenderStats, BackendError> {
+    let pixels = camera.width as u64 * camera.height as u64;
+    if target.size() < pixels * 16 || !target.usage().contains(wgpu::BufferUsages::COPY_DST) {
+        return Err(BackendError::InvalidInput(format!(
+            "render_to_buffer: the target holds {} bytes with usage {:?}; a {} x {} frame needs {} bytes and COPY_DST",
+            target.size(),
+            target.usage(),
+            camera.width,
+            camera.height,
+            pixels * 16
+        )));
+    }
+    let o = RenderOptions {
+        depth: false,
+        ..o.clone()
+    };
+    let (image, _) = render_into(
+        m,
+        camera,
+        &o,
+        control,
+        round_budget(m),
+        MAX_RAYS_PER_TILE,
+        Some(target),
+    )?;
+    Ok(image.stats)
+}
+
 /// [`render`] with an explicit per-round budget and tile size (tests use tiny ones to force
 /// many rounds and tiles).
 pub fn render_with(
@@ -193,6 +228,20 @@ pub fn render_with(
     control: &Control,
     budget: u32,
     max_rays_per_tile: usize,
+) -> Result<(Image, RenderTiming), BackendError> {
+    render_into(m, camera, o, control, budget, max_rays_per_tile, None)
+}
+
+/// The tile loop: pixels read back into the image, or with `target` copied on the device
+/// into it (the image's `rgba` then stays empty).
+pub(crate) fn render_into(
+    m: &WgpuModel,
+    camera: &Camera,
+    o: &RenderOptions,
+    control: &Control,
+    budget: u32,
+    max_rays_per_tile: usize,
+    target: Option<&wgpu::Buffer>,
 ) -> Result<(Image, RenderTiming), BackendError> {
     let start = Instant::now();
     let n = o.spp_side().ok_or_else(|| CoreError::Option {
@@ -274,10 +323,22 @@ pub fn render_with(
             tone: [tone[0], tone[1], tone[2], 1.0],
             ..Default::default()
         };
-        let tile = run_tile(m, &job, count, count * spp, &costs, control, &mut timing)?;
-        rgba.extend(tile.output[..count * 4].iter().map(|&b| f32::from_bits(b)));
-        if o.depth {
-            depth.extend(tile.output[count * 4..].iter().map(|&b| f32::from_bits(b)));
+        let sink = target.map(|t| (t, offset as u64 * 16));
+        let tile = run_tile(
+            m,
+            &job,
+            count,
+            count * spp,
+            &costs,
+            control,
+            &mut timing,
+            sink,
+        )?;
+        if target.is_none() {
+            rgba.extend(tile.output[..count * 4].iter().map(|&b| f32::from_bits(b)));
+            if o.depth {
+                depth.extend(tile.output[count * 4..].iter().map(|&b| f32::from_bits(b)));
+            }
         }
         for g in tile.stats.chunks_exact(5) {
             stats.steps += g[0] as u64;
@@ -321,7 +382,10 @@ struct TileBuffers {
     _rays: wgpu::Buffer,
 }
 
-/// Renders one tile of `count` pixels (`rays` rays) through the wavefront.
+/// Renders one tile of `count` pixels (`rays` rays) through the wavefront. With `sink`
+/// (a buffer and a byte offset) the tile's RGBA is copied there on the device and not read
+/// back.
+#[allow(clippy::too_many_arguments)]
 fn run_tile(
     m: &WgpuModel,
     job: &JobParams,
@@ -330,6 +394,7 @@ fn run_tile(
     costs: &WaveCosts,
     control: &Control,
     timing: &mut RenderTiming,
+    sink: Option<(&wgpu::Buffer, u64)>,
 ) -> Result<Tile, BackendError> {
     let gpu = &m.shared.gpu;
     let max_dim = m.max_dim;
@@ -442,7 +507,12 @@ fn run_tile(
             pass.set_pipeline(&resolve);
             pass.dispatch_workgroups(pix_grid.0, pix_grid.1, 1);
         });
-        enc.copy_buffer_to_buffer(&b.output, 0, &b.output_read, 0, None);
+        match sink {
+            Some((target, at)) => {
+                enc.copy_buffer_to_buffer(&b.output, 0, target, at, Some(count as u64 * 16))
+            }
+            None => enc.copy_buffer_to_buffer(&b.output, 0, &b.output_read, 0, None),
+        }
         enc.copy_buffer_to_buffer(
             &b.counters,
             max_rounds as u64 * 4,
@@ -453,8 +523,14 @@ fn run_tile(
         gpu.queue.submit([enc.finish()]);
     })?;
     timing.syncs += 1;
-    let mut output = read_back(gpu, &b.output_read, "render: pixels")?;
-    output.truncate(count * 5);
+    let output = match sink {
+        Some(_) => Vec::new(),
+        None => {
+            let mut output = read_back(gpu, &b.output_read, "render: pixels")?;
+            output.truncate(count * 5);
+            output
+        }
+    };
     let stats = read_back(gpu, &b.stats_read, "render: counters")?;
     if b.queries.is_some() {
         let w = read_back(gpu, &b.sync_read, "render: timestamps")?;

@@ -385,3 +385,66 @@ fn shared_constants_come_from_rust() {
         assert_eq!(value(name), *v, "{name}");
     }
 }
+
+#[test]
+fn render_to_buffer_leaves_the_same_pixels_on_the_device() {
+    // The frame a viewer draws without readback: bit-identical to `render`'s image, also
+    // when the frame is assembled from many tiles; a target too small is refused.
+    let Some(gpu) = backend() else { return };
+    let (w, h) = (9u32, 6u32);
+    let cam = nerf_asset_core::Camera::look_at(Vec3::new(2.0, -2.0, 1.5), Vec3::ZERO, 50.0, w, h);
+    let asset = tiny(64);
+    let model = Model::new(&asset, &Conventions::default()).unwrap();
+    let gm = gpu.prepare(&model).unwrap();
+    let mut o = nerf_asset_core::RenderOptions::from_asset(&asset);
+    o.spp = 4;
+    let (image, _) = crate::render::render(&gm, &cam, &o, &Control::NONE).unwrap();
+    let g = &gpu.shared.gpu;
+    use wgpu::BufferUsages as U;
+    let target = crate::dispatch::storage(
+        &g.device,
+        "frame",
+        (w * h * 4) as usize,
+        U::STORAGE | U::COPY_SRC | U::COPY_DST,
+    );
+    let read = crate::dispatch::storage(
+        &g.device,
+        "frame readback",
+        (w * h * 4) as usize,
+        U::MAP_READ | U::COPY_DST,
+    );
+    for tile_rays in [crate::render::MAX_RAYS_PER_TILE, 20] {
+        let (img, _) = crate::render::render_into(
+            &gm,
+            &cam,
+            &o,
+            &Control::NONE,
+            crate::render::round_budget(&gm),
+            tile_rays,
+            Some(&target),
+        )
+        .unwrap();
+        assert!(img.rgba.is_empty(), "nothing is read back");
+        assert_eq!(img.stats.rays, image.stats.rays);
+        let mut enc = g.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&target, 0, &read, 0, None);
+        g.queue.submit([enc.finish()]);
+        let words = crate::dispatch::read_back(g, &read, "test readback").unwrap();
+        let pixels: Vec<f32> = words.into_iter().map(f32::from_bits).collect();
+        assert_eq!(pixels.len(), image.rgba.len());
+        let same = pixels
+            .iter()
+            .zip(&image.rgba)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(
+            same,
+            "tile rays {tile_rays}: device frame differs from render's image"
+        );
+    }
+    let small = crate::dispatch::storage(&g.device, "small", 4, U::STORAGE | U::COPY_DST);
+    let e = gpu
+        .render_to_buffer(&gm, &cam, &o, &Control::NONE, &small)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("needs"), "{e}");
+}

@@ -120,6 +120,29 @@ impl Scene {
         self.with_fallback(|b, m, _| b.render_controlled(m, camera, options, control))
     }
 
+    /// Renders into `target`, a buffer on the wgpu device this scene runs on, without
+    /// reading the pixels back (row-major RGBA f32, the values [`Scene::render`]'s image
+    /// holds; see [`nerf_asset_wgpu::Wgpu::render_to_buffer`]). A viewer that presents with
+    /// the same device draws them from there. No CPU fallback: the buffer belongs to that
+    /// device, so a CPU scene is an error.
+    #[cfg(feature = "wgpu")]
+    pub fn render_to_buffer(
+        &self,
+        camera: &Camera,
+        options: &RenderOptions,
+        control: &Control,
+        target: &nerf_asset_wgpu::wgpu::Buffer,
+    ) -> Result<nerf_asset_core::RenderStats, Error> {
+        match (self.engine.backend(), &self.prepared) {
+            (AnyBackend::Wgpu(b), AnyModel::Wgpu(m)) => {
+                Ok(b.render_to_buffer(m, camera, options, control, target)?)
+            }
+            _ => Err(Error::Backend(BackendError::InvalidInput(
+                "render_to_buffer: this scene runs on the CPU backend; only a wgpu scene renders into a device buffer".into(),
+            ))),
+        }
+    }
+
     /// SEMANTICS.md sections 5-7 per point: raw spatial output, sigma, diffuse, features and,
     /// with `dirs` (one per point), raw vdep output and sample colour.
     pub fn query(&mut self, pts: &[Vec3], dirs: Option<&[Vec3]>) -> Result<QueryOutput, Error> {

@@ -18,6 +18,11 @@ pub(super) fn ui(app: &mut App, ui: &mut egui::Ui) -> Option<Key> {
     if let Some(t) = &app.texture {
         let uv = Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
         ui.painter().image(t.id(), rect, uv, Color32::WHITE);
+    } else if let Some(f) = &app.device_frame {
+        ui.painter().add(egui_wgpu::Callback::new_paint_callback(
+            rect,
+            crate::device_frame::FrameCallback(f.clone()),
+        ));
     }
     view_input(app, ui, rect, ppp);
     if app.wireframe {
