@@ -13,8 +13,9 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, ensure, Context, Result};
 use serde_json::Value;
 
-/// The window every check uses: small, so each run costs seconds.
-const SIZE: (u32, u32) = (160, 120);
+/// The window every check uses: small, so each run costs seconds, and wide enough that the
+/// settings panel (about 370 px with its shadow) leaves a third of the view uncovered.
+const SIZE: (u32, u32) = (640, 320);
 /// The longest one viewer run may take.
 const RUN_TIMEOUT: Duration = Duration::from_secs(240);
 /// Resident memory growth allowed over the orbit: the bound of the CLI's turntable soak
@@ -253,6 +254,7 @@ fn captures_match_render(
     let name = format!("captures-{backend}");
     let script = serde_json::json!([
         {"wait": "converged"}, {"capture": format!("{name}-0.png")},
+        {"capture_window": format!("{name}-window.png")},
         {"drag": [60, 25]}, {"scroll": 1.5}, {"pan": [6, -4]},
         {"wait": "converged"}, {"capture": format!("{name}-1.png")},
         {"set": {"exposure": 0.7, "spp": 4, "fov": 40}}, {"drag": [-200, -10]},
@@ -279,6 +281,7 @@ fn captures_match_render(
             .with_context(|| format!("{name}: capture {i} ({})", actual.display()))?;
         worst = worst.max(d);
     }
+    let shown = window_shows_capture(&stats, &name)?;
     let presented = stats["presented"].as_u64().unwrap_or(0);
     ensure!(presented > 0, "{name}: the window presented no frame");
     // wgpu frames are drawn from the window's device (never read back to be shown); CPU
@@ -292,9 +295,65 @@ fn captures_match_render(
         frames.len()
     );
     Ok(format!(
-        "{backend}: 3 captures = render (mean diff <= {:.3}/255), {presented} frames presented, {on_device}/{} drawn from the device",
+        "{backend}: 3 captures = render (mean diff <= {:.3}/255), {presented} frames presented, {on_device}/{} drawn from the device, {shown}",
         worst,
         frames.len()
+    ))
+}
+
+/// The window as presented (read back from the surface) shows the first capture's pixels
+/// everywhere the settings panel is not: the texture upload (CPU) and the device-buffer
+/// paint callback (wgpu) both put the frame on screen unchanged. egui dithers what it
+/// paints, so a channel may be 1/255 off; nothing more.
+fn window_shows_capture(stats: &Value, name: &str) -> Result<String> {
+    let wc = stats["window_captures"]
+        .as_array()
+        .and_then(|a| a.first())
+        .context("stats: no window capture")?;
+    let window = PathBuf::from(wc["path"].as_str().context("window capture path")?);
+    let view = PathBuf::from(
+        stats["captures"][0]["path"]
+            .as_str()
+            .context("capture 0 path")?,
+    );
+    let panel: Vec<u32> = wc["panel"]
+        .as_array()
+        .context("window capture panel")?
+        .iter()
+        .filter_map(|v| v.as_u64().map(|v| v as u32))
+        .collect();
+    ensure!(panel.len() == 4, "{name}: panel rect {panel:?}");
+    let (ww, wh, win) = read_rgb8(&window)?;
+    let (vw, vh, img) = read_rgb8(&view)?;
+    ensure!(
+        (ww, wh) == (vw, vh),
+        "{name}: window {ww}x{wh}, view {vw}x{vh}"
+    );
+    let (mut compared, mut worst) = (0usize, 0u8);
+    for y in 0..wh {
+        for x in 0..ww {
+            if x >= panel[0] && x < panel[2] && y >= panel[1] && y < panel[3] {
+                continue;
+            }
+            let i = ((y * ww + x) * 3) as usize;
+            for c in 0..3 {
+                worst = worst.max(win[i + c].abs_diff(img[i + c]));
+            }
+            compared += 1;
+        }
+    }
+    ensure!(
+        compared * 4 >= (ww * wh) as usize,
+        "{name}: the panel {panel:?} hides most of the {ww}x{wh} window"
+    );
+    ensure!(
+        worst <= 1,
+        "{name}: the window shows the frame up to {worst}/255 off ({} vs {})",
+        window.display(),
+        view.display()
+    );
+    Ok(format!(
+        "the window shows the frame ({compared} pixels outside the panel, within {worst}/255)"
     ))
 }
 

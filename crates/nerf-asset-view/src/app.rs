@@ -120,6 +120,10 @@ struct App {
     texture: Option<egui::TextureHandle>,
     /// The last wgpu frame, drawn from the device (then `texture` is None).
     device_frame: Option<DeviceFrame>,
+    /// A window capture asked for by the script, written at the next paint.
+    window_capture: Option<PathBuf>,
+    /// The settings panel's rect in physical pixels, as last painted.
+    panel_rect: [u32; 4],
     start_orbit: OrbitParams,
     options: RenderOptions,
     loaded: Option<Loaded>,
@@ -170,6 +174,8 @@ impl App {
             gfx: None,
             texture: None,
             device_frame: None,
+            window_capture: None,
+            panel_rect: [0; 4],
             start_orbit,
             options,
             loaded: None,
@@ -515,6 +521,32 @@ impl App {
         }
     }
 
+    /// Writes a window capture (8-bit RGB PNG); a failure ends the script.
+    fn write_window_capture(&mut self, path: &Path, pixels: Result<Vec<u8>, String>) {
+        let (w, h) = self.view_size();
+        let result = pixels.and_then(|rgb| {
+            let data: Vec<f32> = rgb.iter().map(|&v| v as f32 / 255.0).collect();
+            nerf_asset::encode_png(
+                nerf_asset::FloatImage {
+                    width: w,
+                    height: h,
+                    channels: 3,
+                    data: &data,
+                },
+                nerf_asset::BitDepth::Eight,
+            )
+            .map_err(|e| e.to_string())
+            .and_then(|bytes| std::fs::write(path, bytes).map_err(|e| e.to_string()))
+        });
+        match result {
+            Ok(()) => self.stats.window_captures.push(stats::WindowCapture {
+                path: path.to_path_buf(),
+                panel: self.panel_rect,
+            }),
+            Err(e) => self.fail(ViewError::Failed(format!("{}: {e}", path.display()))),
+        }
+    }
+
     /// S: the next free `nerf-asset-view-N.png` in the current folder (never overwrites).
     fn screenshot_path() -> PathBuf {
         (1..)
@@ -610,8 +642,9 @@ impl App {
     /// Runs script events until one has to wait (for a frame, convergence or a reload).
     fn step_script(&mut self, event_loop: &ActiveEventLoop) {
         loop {
-            // Each event waits for the frame of the one before, so that every drag is seen.
-            if self.opening.is_some() || self.in_flight.is_some() {
+            // Each event waits for the frame of the one before, so that every drag is seen,
+            // and a window capture for the paint that takes it.
+            if self.opening.is_some() || self.in_flight.is_some() || self.window_capture.is_some() {
                 return;
             }
             let Some(script) = &mut self.script else {
@@ -624,7 +657,9 @@ impl App {
             };
             let (_, h) = self.view_size();
             match &event {
-                Event::Wait(Wait::Converged) | Event::Capture(_) if !self.converged() => {
+                Event::Wait(Wait::Converged) | Event::Capture(_) | Event::CaptureWindow(_)
+                    if !self.converged() =>
+                {
                     if self.render_failed {
                         self.fail(ViewError::Failed(
                             "the view cannot converge: a render failed".into(),
@@ -660,6 +695,12 @@ impl App {
                 Event::Wait(Wait::Converged) => {}
                 Event::Wait(Wait::Reload) => self.reloads_waited = self.reloads,
                 Event::Capture(path) => self.write_screenshot(&path, true),
+                Event::CaptureWindow(path) => {
+                    self.window_capture = Some(path);
+                    if let Some(g) = &self.gfx {
+                        g.window.request_redraw();
+                    }
+                }
                 Event::Drop(path) => self.open(path, Opening::Replace),
             }
             // Start the frame this event asked for; the next event waits for it.
@@ -792,8 +833,13 @@ impl ApplicationHandler<Wake> for App {
                 if again {
                     gfx.window.request_redraw();
                 }
-                if gfx.paint(output) {
+                let capture = self.window_capture.is_some();
+                let (shown, captured) = gfx.paint(output, capture);
+                if shown {
                     self.stats.presented += 1;
+                }
+                if let (Some(pixels), Some(path)) = (captured, self.window_capture.take()) {
+                    self.write_window_capture(&path, pixels);
                 }
                 if let Some(k) = key {
                     self.key(k, event_loop);

@@ -56,6 +56,10 @@ impl Gfx {
         config.format = egui_wgpu::preferred_framebuffer_format(&caps.formats)
             .map_err(|e| err("no framebuffer format egui can paint on", &e))?;
         config.present_mode = wgpu::PresentMode::AutoVsync;
+        // Window captures (`capture_window`) copy the presented frame out, where allowed.
+        if caps.usages.contains(wgpu::TextureUsages::COPY_SRC) {
+            config.usage |= wgpu::TextureUsages::COPY_SRC;
+        }
         surface.configure(&device, &config);
         let mut renderer = egui_wgpu::Renderer::new(&device, config.format, Default::default());
         renderer
@@ -106,8 +110,13 @@ impl Gfx {
         self.surface.configure(&self.device, &self.config);
     }
 
-    /// Paints one egui frame; returns whether it reached the screen.
-    pub fn paint(&mut self, mut output: egui::FullOutput) -> bool {
+    /// Paints one egui frame; returns whether it reached the screen. With `capture`, the
+    /// presented pixels are also read back and returned (RGB, 8 bits, row-major).
+    pub fn paint(
+        &mut self,
+        mut output: egui::FullOutput,
+        capture: bool,
+    ) -> (bool, Option<Result<Vec<u8>, String>>) {
         self.state
             .handle_platform_output(&self.window, std::mem::take(&mut output.platform_output));
         let mut delta = std::mem::take(&mut output.textures_delta);
@@ -120,7 +129,7 @@ impl Gfx {
         let jobs = self
             .egui
             .tessellate(std::mem::take(&mut output.shapes), output.pixels_per_point);
-        let shown = self.present(&jobs, output.pixels_per_point);
+        let shown = self.present(&jobs, output.pixels_per_point, capture);
         for id in &delta.free {
             self.renderer.free_texture(id);
         }
@@ -129,15 +138,20 @@ impl Gfx {
         shown
     }
 
-    fn present(&mut self, jobs: &[egui::ClippedPrimitive], ppp: f32) -> bool {
+    fn present(
+        &mut self,
+        jobs: &[egui::ClippedPrimitive],
+        ppp: f32,
+        capture: bool,
+    ) -> (bool, Option<Result<Vec<u8>, String>>) {
         let frame = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(f)
             | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                 self.surface.configure(&self.device, &self.config);
-                return false;
+                return (false, None);
             }
-            _ => return false,
+            _ => return (false, None),
         };
         let view = frame
             .texture
@@ -172,9 +186,90 @@ impl Gfx {
             self.renderer
                 .render(&mut pass.forget_lifetime(), jobs, &screen);
         }
+        let readback = capture.then(|| self.copy_out(&mut encoder, &frame.texture));
         self.queue
             .submit(extra.into_iter().chain([encoder.finish()]));
         self.queue.present(frame);
-        true
+        let captured = readback.map(|r| r.and_then(|(buf, row)| self.read_rgb(&buf, row)));
+        (true, captured)
+    }
+
+    /// Queues a copy of the frame into a mappable buffer; returns it and its row pitch.
+    fn copy_out(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        texture: &wgpu::Texture,
+    ) -> Result<(wgpu::Buffer, u32), String> {
+        if !self.config.usage.contains(wgpu::TextureUsages::COPY_SRC) {
+            return Err("this surface cannot be read back (no COPY_SRC)".into());
+        }
+        let (w, h) = (self.config.width, self.config.height);
+        let row = (w * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
+        let buf = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("nerf-asset-view window capture"),
+            size: row as u64 * h as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        encoder.copy_texture_to_buffer(
+            texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buf,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: Some(h),
+                },
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+        Ok((buf, row))
+    }
+
+    /// The copied frame as RGB bytes (the surface is 8-bit RGBA or BGRA).
+    fn read_rgb(&self, buf: &wgpu::Buffer, row: u32) -> Result<Vec<u8>, String> {
+        let bgra = match self.config.format {
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb => true,
+            wgpu::TextureFormat::Rgba8Unorm | wgpu::TextureFormat::Rgba8UnormSrgb => false,
+            f => {
+                return Err(format!(
+                    "window capture: surface format {f:?} is not 8-bit RGBA"
+                ))
+            }
+        };
+        let slice = buf.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| format!("window capture: {e}"))?;
+        rx.recv()
+            .map_err(|_| "window capture: the readback never completed".to_string())?
+            .map_err(|e| format!("window capture: {e}"))?;
+        let (w, h) = (self.config.width as usize, self.config.height as usize);
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        {
+            let view = slice
+                .get_mapped_range()
+                .map_err(|e| format!("window capture: {e}"))?;
+            for y in 0..h {
+                let line = &view[y * row as usize..][..w * 4];
+                for p in line.chunks_exact(4) {
+                    if bgra {
+                        rgb.extend([p[2], p[1], p[0]]);
+                    } else {
+                        rgb.extend([p[0], p[1], p[2]]);
+                    }
+                }
+            }
+        }
+        buf.unmap();
+        Ok(rgb)
     }
 }

@@ -2,7 +2,7 @@
 //!
 //! ```json
 //! [{"drag": [40, 0]}, {"scroll": 2}, {"key": "r"}, {"set": {"exposure": 1.0}},
-//!  {"wait": "converged"}, {"capture": "out.png"}]
+//!  {"wait": "converged"}, {"capture": "out.png"}, {"capture_window": "window.png"}]
 //! ```
 //! Paths are relative to the script's folder.
 
@@ -31,6 +31,9 @@ pub enum Event {
     Wait(Wait),
     /// Write the 3D view (converged first) as a PNG, as `render` writes it.
     Capture(PathBuf),
+    /// Write the window as presented (converged first, the panel included) as a PNG: what
+    /// the user sees, read back from the surface.
+    CaptureWindow(PathBuf),
     /// Open a file as if it were dropped on the window.
     Drop(PathBuf),
 }
@@ -88,7 +91,7 @@ impl Script {
         let mut events: Vec<Event> = serde_json::from_str(text).map_err(|e| e.to_string())?;
         for (i, e) in events.iter_mut().enumerate() {
             match e {
-                Event::Capture(p) | Event::Drop(p) => *p = dir.join(&*p),
+                Event::Capture(p) | Event::CaptureWindow(p) | Event::Drop(p) => *p = dir.join(&*p),
                 Event::Key(k) if crate::keys::Key::parse(k).is_none() => {
                     return Err(format!("[{i}].key: {k:?} is not one of r, s, f, q, escape"));
                 }
@@ -154,9 +157,11 @@ mod tests {
     fn parses_every_event_and_resolves_paths() {
         let text = r#"[{"drag": [3, -4]}, {"pan": [1, 2]}, {"scroll": -1.5}, {"key": "r"},
             {"set": {"exposure": 1.0, "spp": 4, "backend": "wgpu"}}, {"wait": "converged"},
-            {"wait": "reload"}, {"capture": "a.png"}, {"drop": "/abs/b.gltf"}]"#;
+            {"wait": "reload"}, {"capture": "a.png"}, {"drop": "/abs/b.gltf"},
+            {"capture_window": "w.png"}]"#;
         let s = Script::parse(text, Path::new("/tmp/x")).unwrap();
-        assert_eq!(s.events.len(), 9);
+        assert_eq!(s.events.len(), 10);
+        assert_eq!(s.events[9], Event::CaptureWindow("/tmp/x/w.png".into()));
         assert_eq!(s.events[0], Event::Drag([3.0, -4.0]));
         assert_eq!(s.events[7], Event::Capture("/tmp/x/a.png".into()));
         assert_eq!(s.events[8], Event::Drop("/abs/b.gltf".into()));

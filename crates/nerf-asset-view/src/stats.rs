@@ -43,6 +43,8 @@ pub struct Stats {
     pub errors: Vec<String>,
     /// Every capture and screenshot written.
     pub captures: Vec<Capture>,
+    /// Every window capture written (`capture_window`).
+    pub window_captures: Vec<WindowCapture>,
     /// Median render time of the moving frames, milliseconds.
     pub median_moving_ms: Option<f64>,
 }
@@ -89,6 +91,15 @@ pub fn rss_bytes() -> u64 {
         .and_then(|p| p.parse().ok())
         .unwrap_or(0);
     pages * 4096
+}
+
+/// A capture of the whole window as presented.
+#[derive(Debug, Clone, Serialize)]
+pub struct WindowCapture {
+    pub path: std::path::PathBuf,
+    /// Where the settings panel was, physical pixels `[x0, y0, x1, y1]` (the rest of the
+    /// window is the 3D view).
+    pub panel: [u32; 4],
 }
 
 /// A capture or screenshot and the camera and options it shows, so that `render` can be

@@ -32,10 +32,20 @@ pub(super) fn ui(app: &mut App, ui: &mut egui::Ui) -> Option<Key> {
         overlay(app, ui);
     }
     let mut settings = Settings::default();
-    egui::Window::new("nerf-asset")
+    let shown = egui::Window::new("nerf-asset")
         .default_open(true)
         .resizable(false)
         .show(ui.ctx(), |ui| panel(app, ui, &mut settings));
+    if let Some(r) = shown {
+        // Rounded outwards, with a margin for the window's shadow.
+        let r = r.response.rect.expand(32.0);
+        app.panel_rect = [
+            (r.min.x * ppp).floor().max(0.0) as u32,
+            (r.min.y * ppp).floor().max(0.0) as u32,
+            (r.max.x * ppp).ceil().max(0.0) as u32,
+            (r.max.y * ppp).ceil().max(0.0) as u32,
+        ];
+    }
     if settings != Settings::default() {
         app.apply(&settings);
     }
