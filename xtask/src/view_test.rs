@@ -157,6 +157,7 @@ fn checks(root: &Path, bin: &Path) -> Result<Vec<String>> {
     for backend in ["cpu", "wgpu"] {
         done.push(captures_match_render(&x, bin, &dir, &asset, backend)?);
     }
+    done.push(backend_switch_keeps_showing_frames(&x, bin, &dir, &asset)?);
     done.push(orbit_keeps_memory_flat(&x, bin, &dir, &asset)?);
     done.push(bad_drop_keeps_the_view(&x, bin, &dir, &asset)?);
     done.push(bad_reload_keeps_the_view(&x, bin, &dir, &asset)?);
@@ -306,15 +307,20 @@ fn captures_match_render(
 /// paint callback (wgpu) both put the frame on screen unchanged. egui dithers what it
 /// paints, so a channel may be 1/255 off; nothing more.
 fn window_shows_capture(stats: &Value, name: &str) -> Result<String> {
+    window_shows(stats, name, 0, 0)
+}
+
+/// Window capture `w` shows capture `c` outside the panel (see [`window_shows_capture`]).
+fn window_shows(stats: &Value, name: &str, w: usize, c: usize) -> Result<String> {
     let wc = stats["window_captures"]
         .as_array()
-        .and_then(|a| a.first())
-        .context("stats: no window capture")?;
+        .and_then(|a| a.get(w))
+        .with_context(|| format!("stats: no window capture {w}"))?;
     let window = PathBuf::from(wc["path"].as_str().context("window capture path")?);
     let view = PathBuf::from(
-        stats["captures"][0]["path"]
+        stats["captures"][c]["path"]
             .as_str()
-            .context("capture 0 path")?,
+            .with_context(|| format!("capture {c} path"))?,
     );
     let panel: Vec<u32> = wc["panel"]
         .as_array()
@@ -354,6 +360,48 @@ fn window_shows_capture(stats: &Value, name: &str) -> Result<String> {
     );
     Ok(format!(
         "the window shows the frame ({compared} pixels outside the panel, within {worst}/255)"
+    ))
+}
+
+/// Switching the backend at run time, wgpu -> cpu -> wgpu: each backend's frames are drawn its
+/// way (device buffer, uploaded texture), and after each switch the window shows the new
+/// backend's frame.
+fn backend_switch_keeps_showing_frames(
+    x: &Xvfb,
+    bin: &Path,
+    dir: &Path,
+    asset: &Path,
+) -> Result<String> {
+    let name = "switch";
+    let script = serde_json::json!([
+        {"wait": "converged"},
+        {"set": {"backend": "cpu"}}, {"wait": "converged"},
+        {"capture": "switch-cpu.png"}, {"capture_window": "switch-cpu-window.png"},
+        {"set": {"backend": "wgpu"}}, {"wait": "converged"},
+        {"capture": "switch-wgpu.png"}, {"capture_window": "switch-wgpu-window.png"},
+    ]);
+    let stats = run_view(x, bin, dir, name, asset, "wgpu", &script)?;
+    let frames = stats["frames"].as_array().context("stats: frames")?;
+    for (backend, device) in [("cpu", false), ("wgpu", true)] {
+        let mine: Vec<&Value> = frames.iter().filter(|f| f["backend"] == backend).collect();
+        ensure!(
+            !mine.is_empty() && mine.iter().all(|f| f["on_device"] == device),
+            "{name}: {backend} frames: {} of {} drawn from the device, expected {}",
+            mine.iter().filter(|f| f["on_device"] == true).count(),
+            mine.len(),
+            if device { "all" } else { "none" }
+        );
+    }
+    let captures = stats["captures"].as_array().context("stats: captures")?;
+    ensure!(
+        captures.len() == 2 && captures[0]["backend"] == "cpu" && captures[1]["backend"] == "wgpu",
+        "{name}: captures {captures:?}"
+    );
+    let cpu = window_shows(&stats, name, 0, 0)?;
+    window_shows(&stats, name, 1, 1)?;
+    Ok(format!(
+        "switch wgpu -> cpu -> wgpu: {} frames, each backend drawn its way; {cpu}",
+        frames.len()
     ))
 }
 
