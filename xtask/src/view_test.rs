@@ -158,7 +158,9 @@ fn checks(root: &Path, bin: &Path) -> Result<Vec<String>> {
         done.push(captures_match_render(&x, bin, &dir, &asset, backend)?);
     }
     done.push(backend_switch_keeps_showing_frames(&x, bin, &dir, &asset)?);
-    done.push(orbit_keeps_memory_flat(&x, bin, &dir, &asset)?);
+    for backend in ["cpu", "wgpu"] {
+        done.push(orbit_keeps_memory_flat(&x, bin, &dir, &asset, backend)?);
+    }
     done.push(bad_drop_keeps_the_view(&x, bin, &dir, &asset)?);
     done.push(bad_reload_keeps_the_view(&x, bin, &dir, &asset)?);
     Ok(done)
@@ -502,7 +504,13 @@ fn compare_png(actual: &Path, expected: &Path) -> Result<f64> {
 }
 
 /// 300 scripted drags, one frame each; resident memory must not grow.
-fn orbit_keeps_memory_flat(x: &Xvfb, bin: &Path, dir: &Path, asset: &Path) -> Result<String> {
+fn orbit_keeps_memory_flat(
+    x: &Xvfb,
+    bin: &Path,
+    dir: &Path,
+    asset: &Path,
+    backend: &str,
+) -> Result<String> {
     let mut events: Vec<Value> = vec![serde_json::json!({"wait": "converged"})];
     events.extend(
         // Round and round, bobbing up and down so elevation stays inside its range.
@@ -512,7 +520,8 @@ fn orbit_keeps_memory_flat(x: &Xvfb, bin: &Path, dir: &Path, asset: &Path) -> Re
         }),
     );
     events.push(serde_json::json!({"wait": "converged"}));
-    let stats = run_view(x, bin, dir, "orbit", asset, "cpu", &Value::Array(events))?;
+    let name = format!("orbit-{backend}");
+    let stats = run_view(x, bin, dir, &name, asset, backend, &Value::Array(events))?;
     let frames = stats["frames"].as_array().context("stats: frames")?;
     let moving = frames.iter().filter(|f| f["stage"] == "moving").count();
     ensure!(
@@ -539,7 +548,7 @@ fn orbit_keeps_memory_flat(x: &Xvfb, bin: &Path, dir: &Path, asset: &Path) -> Re
         GROWTH_BOUND / 1024
     );
     Ok(format!(
-        "orbit: {} frames, median moving frame {:.1} ms, rss growth {} KiB",
+        "{backend} orbit: {} frames, median moving frame {:.1} ms, rss growth {} KiB",
         frames.len(),
         stats["median_moving_ms"].as_f64().unwrap_or(f64::NAN),
         growth / 1024
