@@ -12,8 +12,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
 use nerf_asset::{
-    AnyBackend, AnyModel, AssetFile, Backend, BackendError, BackendKind, Camera, CameraRequest,
-    Control, Conventions, Error, Model, RenderOptions,
+    AnyBackend, AnyModel, AssetFile, Backend, BackendError, BackendKind, CameraRequest, Control,
+    Conventions, CoreError, Error, FrameRequest, Model,
 };
 use nerf_asset_tools::{bake, calibrate, mesh};
 
@@ -156,30 +156,6 @@ fn shape3(v: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<[usize; 3
         Some(other) => Err(PyValueError::new_err(format!(
             "{name}: expected n or (nx, ny, nz), got {other:?}"
         ))),
-    }
-}
-
-fn check_image(width: u32, height: u32, spp: u32) -> PyResult<()> {
-    if width == 0 || height == 0 || (width as u64) * (height as u64) > 1 << 28 {
-        return Err(PyValueError::new_err(format!(
-            "width/height: {width}x{height} must be at least 1x1 and at most 2^28 pixels"
-        )));
-    }
-    let n = (spp as f64).sqrt().round() as u32;
-    if spp == 0 || n * n != spp {
-        return Err(PyValueError::new_err(format!(
-            "spp: {spp} is not a perfect square (1, 4, 9, 16, ...)"
-        )));
-    }
-    Ok(())
-}
-
-fn positive(name: &str, v: Option<f32>) -> PyResult<()> {
-    match v {
-        Some(x) if !(x.is_finite() && x > 0.0) => Err(PyValueError::new_err(format!(
-            "{name}: {x} must be a finite number > 0"
-        ))),
-        _ => Ok(()),
     }
 }
 
@@ -328,61 +304,42 @@ impl Asset {
         depth: bool,
         backend: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
-        check_image(width, height, spp)?;
-        positive("dist", dist)?;
-        positive("gamma", gamma)?;
-        positive("color_temperature", color_temperature)?;
-        if let Some(f) = fov {
-            if !(f > 0.0 && f < 180.0) {
-                return Err(PyValueError::new_err(format!(
-                    "fov: {f} must be in (0, 180) degrees"
-                )));
-            }
-        }
-        if let Some(b) = background {
-            if b.iter().any(|c| !(0.0..=1.0).contains(c)) {
-                return Err(PyValueError::new_err(format!(
-                    "background: {b:?} is outside [0, 1]"
-                )));
-            }
-        }
         let key = self.key(backend)?;
         let asset = self.asset();
-        let mut options = RenderOptions::from_asset(asset);
-        options.spp = spp;
-        options.distance_skip = skip;
-        options.occupancy_skip = skip;
-        options.depth = depth;
-        if let Some(b) = background {
-            options.background = b;
-        }
-        if let Some(x) = exposure {
-            options.exposure = x;
-        }
-        if let Some(g) = gamma {
-            options.gamma = g;
-        }
-        if let Some(t) = color_temperature {
-            options.color_temperature = t;
-        }
-        let request = CameraRequest {
-            dist,
-            elev,
-            azim,
-            lookat,
-            fov_deg: Some(fov.unwrap_or(nerf_asset::core::camera::DEFAULT_FOV_DEG)),
-            width,
-            height,
-            unclamped,
+        // The engine's frame request: the same checks, defaults and clamping as `render`
+        // and `serve`'s /render.
+        let request = FrameRequest {
+            camera: CameraRequest {
+                dist,
+                elev,
+                azim,
+                lookat,
+                fov_deg: fov,
+                width,
+                height,
+                unclamped,
+            },
+            background,
+            exposure,
+            gamma,
+            color_temperature,
+            spp: Some(spp),
+            no_skip: !skip,
+            depth,
         };
-        let (params, warnings) = nerf_asset::resolve_orbit(asset, &request);
-        if !warnings.is_empty() {
+        let frame = request.resolve(asset).map_err(|e| match e {
+            Error::Core(CoreError::Option { option, message }) => {
+                PyValueError::new_err(format!("{option}: {message}"))
+            }
+            other => self.err(other),
+        })?;
+        if !frame.warnings.is_empty() {
             let w = py.import("warnings")?;
-            for msg in warnings {
+            for msg in frame.warnings {
                 w.call_method1("warn", (msg,))?;
             }
         }
-        let camera = Camera::orbit(&params, width, height);
+        let (camera, options) = (frame.camera, frame.options);
         let image = py
             .detach(|| {
                 self.compute(key, |b, m, _| {

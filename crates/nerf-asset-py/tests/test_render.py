@@ -53,6 +53,15 @@ def test_render_rejects_bad_arguments(tmp_path):
         asset.render(8, 8, spp=3)
     with pytest.raises(ValueError, match="fov"):
         asset.render(8, 8, fov=0.0)
+    # The engine's frame checks (FrameRequest), as `render` and `serve` apply them.
+    with pytest.raises(ValueError, match="size: 0 x 8 has no pixels"):
+        asset.render(0, 8)
+    with pytest.raises(ValueError, match="size: .*2\\^28"):
+        asset.render(1 << 15, (1 << 13) + 1)
+    with pytest.raises(ValueError, match="gamma: must be > 0"):
+        asset.render(8, 8, gamma=0.0)
+    with pytest.raises(ValueError, match="background"):
+        asset.render(8, 8, background=(2.0, 0.0, 0.0))
     img = asset.render(8, 8, backend="cpu")
     nerf_asset.save_png(tmp_path / "a.png", img)
     with pytest.raises(nerf_asset.FormatError, match="exists"):

@@ -39,6 +39,9 @@ pub struct ResolvedFrame {
     pub warnings: Vec<String>,
 }
 
+/// The most pixels one frame may have (2^28: 4 GiB of RGBA f32); front ends may ask less.
+pub const MAX_FRAME_PIXELS: u64 = 1 << 28;
+
 fn bad(option: &'static str, message: String) -> Error {
     Error::Core(CoreError::Option { option, message })
 }
@@ -53,6 +56,12 @@ impl FrameRequest {
             return Err(bad(
                 "size",
                 format!("{} x {} has no pixels", c.width, c.height),
+            ));
+        }
+        if c.width as u64 * c.height as u64 > MAX_FRAME_PIXELS {
+            return Err(bad(
+                "size",
+                format!("{} x {} is more than 2^28 pixels", c.width, c.height),
             ));
         }
         for (name, v) in [
@@ -204,6 +213,13 @@ mod tests {
             ),
             ("spp", Box::new(|r| r.spp = Some(3))),
             ("size", Box::new(|r| r.camera.width = 0)),
+            (
+                "size",
+                Box::new(|r| {
+                    r.camera.width = 1 << 15;
+                    r.camera.height = (1 << 13) + 1;
+                }),
+            ),
         ];
         for (option, set) in cases {
             let mut r = request(4, 4);

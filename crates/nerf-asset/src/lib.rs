@@ -98,7 +98,7 @@ pub use choice::BackendChoice;
 pub use engine::Engine;
 pub use fault::DeviceFault;
 pub use file::{open, AssetFile};
-pub use frame::{FrameRequest, ResolvedFrame};
+pub use frame::{FrameRequest, ResolvedFrame, MAX_FRAME_PIXELS};
 pub use nerf_asset_core::{
     resolve_orbit, Asset, Backend, BackendError, Camera, CameraRequest, CancelToken, Control,
     Conventions, CoreError, Image, Model, OrbitParams, ProgressFn, QueryOutput, RenderOptions,

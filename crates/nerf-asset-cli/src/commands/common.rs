@@ -56,7 +56,7 @@ pub fn check_image_args(width: u32, height: u32, spp: u32) -> Result<()> {
     if width == 0 || height == 0 {
         bail!("--width/--height: image size {width}x{height} must be at least 1x1");
     }
-    if (width as u64) * (height as u64) > 1 << 28 {
+    if (width as u64) * (height as u64) > nerf_asset::MAX_FRAME_PIXELS {
         bail!("--width/--height: {width}x{height} is more than 2^28 pixels");
     }
     let n = (spp as f64).sqrt().round() as u32;
