@@ -23,6 +23,14 @@ impl std::fmt::Debug for DeviceFrame {
 }
 
 impl DeviceFrame {
+    /// Whether a `width x height` frame fits one storage binding of `device` (the view binds
+    /// the whole frame).
+    pub fn fits(device: &wgpu::Device, width: u32, height: u32) -> bool {
+        let l = device.limits();
+        let max = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
+        width as u64 * height as u64 * 16 <= max
+    }
+
     /// A buffer for a `width x height` frame: the renderer copies into it, the view reads it
     /// as storage, a screenshot copies out of it.
     pub fn allocate(device: &wgpu::Device, width: u32, height: u32) -> DeviceFrame {

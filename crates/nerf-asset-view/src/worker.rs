@@ -171,8 +171,11 @@ impl State {
                     Some(scene) => {
                         let control = Control::new().cancel(&token);
                         let frame = match (&self.device, scene.kind()) {
-                            // On the window's device: the frame stays there.
-                            (Some(device), BackendKind::Wgpu) => {
+                            // On the window's device: the frame stays there (when one binding
+                            // can hold it; a larger frame is read back and uploaded instead).
+                            (Some(device), BackendKind::Wgpu)
+                                if DeviceFrame::fits(device, camera.width, camera.height) =>
+                            {
                                 let f = DeviceFrame::allocate(device, camera.width, camera.height);
                                 scene
                                     .render_to_buffer(&camera, &options, &control, &f.buffer)
