@@ -15,13 +15,11 @@ export class AssetError extends Error {
 
 const ELEMENT_BYTES = { f16: 2, f32: 4, u8: 1, i32: 4 };
 
-/// Most bytes a file may decode to in all (as the Rust reader's default Limits: 4 GiB), and
-/// at most this many grid voxels.
-const MAX_TOTAL_BYTES = 4 * 1024 ** 3;
-const MAX_GRID_VOXELS = 2 ** 30;
-const MAX_TABLE_VALUES = 2 ** 28;
-const MAX_MESH_VERTICES = 2 ** 24;
-const MAX_MESH_FACES = 2 ** 24;
+/// The Rust reader's default Limits (generated into web/gen/layout.js).
+const {
+  max_total_bytes: MAX_TOTAL_BYTES, max_grid_voxels: MAX_GRID_VOXELS, max_hash_values: MAX_TABLE_VALUES,
+  max_mesh_vertices: MAX_MESH_VERTICES, max_mesh_faces: MAX_MESH_FACES,
+} = LAYOUT.limits;
 
 /// Splits a GLB into its JSON text; a BIN chunk is ignored (SEMANTICS.md section 1).
 function glbJson(file, bytes) {

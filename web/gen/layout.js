@@ -287,6 +287,13 @@ export const LAYOUT = {
   },
   "march_steps": 1000.0,
   "default_fov_deg": 50.0,
+  "limits": {
+    "max_hash_values": 268435456,
+    "max_grid_voxels": 1073741824,
+    "max_mesh_vertices": 16777216,
+    "max_mesh_faces": 16777216,
+    "max_total_bytes": 4294967296
+  },
   "controls": {
     "orbit_deg_per_px": 0.4000000059604645,
     "zoom_per_step": 0.8999999761581421

@@ -101,15 +101,7 @@ fn ensure_requirements(dir: &Path, python: &Path) -> Result<()> {
     }
     println!("xtask test: pip install {}", REQUIREMENTS.join(" "));
     status(
-        Command::new(python)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-            ])
-            .args(REQUIREMENTS),
+        pip_install(python).args(REQUIREMENTS),
         "pip install (needs PyPI)",
     )?;
     std::fs::write(&stamp, want).with_context(|| format!("{}", stamp.display()))?;
@@ -140,18 +132,24 @@ fn build_and_install(root: &Path, dir: &Path, python: &Path) -> Result<()> {
         .find(|p| p.extension().is_some_and(|e| e == "whl"))
         .context("maturin built no wheel")?;
     status(
-        Command::new(python)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-            ])
+        pip_install(python)
             .args(["--force-reinstall", "--no-deps"])
             .arg(&wheel),
         "pip install of the wheel",
     )
+}
+
+/// `python -m pip install --quiet`, without pip's version nag.
+fn pip_install(python: &Path) -> Command {
+    let mut c = Command::new(python);
+    c.args([
+        "-m",
+        "pip",
+        "install",
+        "--quiet",
+        "--disable-pip-version-check",
+    ]);
+    c
 }
 
 /// pytest over crates/nerf-asset-py/tests; any skip is a failure (`-rs` lists them).

@@ -245,6 +245,8 @@ fn layout() -> Result<Value> {
         .into_iter()
         .map(|(k, v)| (k.to_string(), json!(v)))
         .collect();
+    // The reader's default limits: the page refuses what `nerf-asset` refuses.
+    let limits = nerf_asset_format::Limits::default();
     Ok(json!({
         "extension": nerf_asset_format::EXTENSION_NAME,
         "structs": structs(),
@@ -252,6 +254,13 @@ fn layout() -> Result<Value> {
         "constants": constants,
         "march_steps": nerf_asset_core::model::MARCH_STEPS,
         "default_fov_deg": nerf_asset_core::camera::DEFAULT_FOV_DEG,
+        "limits": {
+            "max_hash_values": limits.max_hash_values,
+            "max_grid_voxels": limits.max_grid_voxels,
+            "max_mesh_vertices": limits.max_mesh_vertices,
+            "max_mesh_faces": limits.max_mesh_faces,
+            "max_total_bytes": limits.max_total_bytes,
+        },
         "controls": {
             "orbit_deg_per_px": nerf_asset_core::camera::ORBIT_DEG_PER_PX,
             "zoom_per_step": nerf_asset_core::camera::ZOOM_PER_STEP,
