@@ -28,6 +28,7 @@ macro_rules! conformance {
             bad_inputs_are_errors,
             empty_asset_renders_background,
             solid_sphere_skips_agree_and_depth_is_right,
+            skip_blocks_change_no_pixel_or_statistic,
         );
     };
     (@tests $make:expr; $($name:ident),* $(,)?) => {
@@ -560,4 +561,58 @@ pub fn solid_sphere_skips_agree_and_depth_is_right<B: Backend>(b: &B) {
         "corner {:?}",
         &skip.rgba[0..4]
     );
+}
+
+/// Empty skip blocks (nerf-asset-core `blocks`) stand in for occupancy reads only: with and
+/// without them, every pixel, depth and counter is bit-identical, with the distance skip on
+/// and off, under both grid orders and alignments.
+pub fn skip_blocks_change_no_pixel_or_statistic<B: Backend>(b: &B) {
+    let raw = assets::sphere();
+    let m = Model::new(&raw, &Conventions::default()).unwrap();
+    let pm = b.prepare(&m).unwrap();
+    let ds = [32, 32, 32];
+    let s0 = b.density_nodes(&pm, ds).unwrap();
+    let mut a = assets::with_baked_grids(&raw, &s0, ds, [12, 12, 12]);
+    // Cut the sphere off beyond x = 0.25 (stored C order): no symmetry hides a block index
+    // with swapped axes.
+    a.density.data[20 * 32 * 32..].fill(0);
+    let (w, h) = (24, 18);
+    let cam = Camera::look_at(Vec3::new(2.0, -1.0, 0.8), Vec3::ZERO, 40.0, w, h);
+    for (grid_order, grid_align) in [
+        (GridOrder::C, GridAlign::Node),
+        (GridOrder::F, GridAlign::Cell),
+    ] {
+        let conv = Conventions {
+            grid_order,
+            grid_align,
+            ..Conventions::default()
+        };
+        let m = Model::new(&a, &conv).unwrap();
+        // The test means something only if both kinds of block are crossed.
+        let blocks = nerf_asset_core::SkipBlocks::new(&m);
+        let n: usize = blocks.dims.iter().product();
+        let empty = (0..n)
+            .filter(|&i| blocks.words[i / 32] >> (i % 32) & 1 == 1)
+            .count();
+        assert!(empty > 0 && empty < n, "{empty} of {n} blocks empty");
+        let pm = b.prepare(&m).unwrap();
+        for distance_skip in [true, false] {
+            let mut o = RenderOptions::from_asset(&a);
+            o.depth = true;
+            o.distance_skip = distance_skip;
+            let with = b.render(&pm, &cam, &o).unwrap();
+            o.block_skip = false;
+            let without = b.render(&pm, &cam, &o).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let what = format!("{grid_order:?} {grid_align:?} distance skip {distance_skip}");
+            assert_eq!(bits(&with.rgba), bits(&without.rgba), "{what}: pixels");
+            assert_eq!(
+                bits(with.depth.as_deref().unwrap()),
+                bits(without.depth.as_deref().unwrap()),
+                "{what}: depth"
+            );
+            assert_eq!(with.stats, without.stats, "{what}: statistics");
+            assert!(with.stats.skipped_occupancy > 0, "{what}: {:?}", with.stats);
+        }
+    }
 }

@@ -3,7 +3,7 @@ export const LAYOUT = {
   "extension": "ADOBE_nerf_asset",
   "structs": {
     "Params": {
-      "size": 160,
+      "size": 176,
       "fields": [
         {
           "name": "levels",
@@ -129,6 +129,11 @@ export const LAYOUT = {
           "name": "scal",
           "offset": 144,
           "type": "vec4<f32>"
+        },
+        {
+          "name": "blocks",
+          "offset": 160,
+          "type": "vec4<u32>"
         }
       ]
     },

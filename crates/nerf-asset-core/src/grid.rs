@@ -99,7 +99,19 @@ impl GridGeometry {
     /// (cell), clamped to `[0, N - 1]` per axis as `min(max(g, 0), N - 1)`.
     #[inline]
     pub fn continuous_index(&self, p: Vec3) -> Vec3 {
-        let u = (p - self.bbox_min) / (self.bbox_max - self.bbox_min);
+        self.continuous_index_of_unit(self.unit(p))
+    }
+
+    /// `(p - bbox_min) / extent`: the first half of [`GridGeometry::continuous_index`], the
+    /// same for every grid over one bbox (a marcher computes it once for both grids).
+    #[inline]
+    pub fn unit(&self, p: Vec3) -> Vec3 {
+        (p - self.bbox_min) / (self.bbox_max - self.bbox_min)
+    }
+
+    /// The continuous index of the unit coordinate `u` ([`GridGeometry::unit`]).
+    #[inline]
+    pub fn continuous_index_of_unit(&self, u: Vec3) -> Vec3 {
         let g = match self.align {
             GridAlign::Node => u * self.shape_minus_one(),
             GridAlign::Cell => u * self.shape_f32() - Vec3::splat(0.5),
@@ -147,9 +159,34 @@ impl GridGeometry {
 /// Trilinear blend of `q / 255` of the 8 corner values (corner order), summed in order from 0.
 #[inline]
 pub fn blend_unit(qs: &[u8; 8], frac: Vec3) -> f32 {
+    blend_units(&unit_values(qs), frac)
+}
+
+/// `q / 255` for every q, computed once (a division per corner per cell costs the march
+/// more than a load from this 1 KiB table; the values are the same f32 divisions).
+static UNIT_OF_Q: [f32; 256] = {
+    let mut t = [0.0f32; 256];
+    let mut q = 0;
+    while q < 256 {
+        t[q] = q as f32 / 255.0;
+        q += 1;
+    }
+    t
+};
+
+/// `q / 255` of each corner value.
+#[inline]
+pub fn unit_values(qs: &[u8; 8]) -> [f32; 8] {
+    qs.map(|q| UNIT_OF_Q[q as usize])
+}
+
+/// [`blend_unit`] of corner values already divided by 255 ([`unit_values`]): the same
+/// operations, for a caller that keeps a cell's values across steps.
+#[inline]
+pub fn blend_units(units: &[f32; 8], frac: Vec3) -> f32 {
     let mut acc = 0.0f32;
-    for (b, &q) in qs.iter().enumerate() {
-        acc += corner_weight(frac, b) * (q as f32 / 255.0);
+    for (b, &u) in units.iter().enumerate() {
+        acc += corner_weight(frac, b) * u;
     }
     acc
 }
@@ -183,6 +220,16 @@ mod tests {
             align,
             bbox_min: Vec3::splat(-1.0),
             bbox_max: Vec3::splat(1.0),
+        }
+    }
+
+    #[test]
+    fn the_unit_table_is_the_division() {
+        for q in 0..=255u8 {
+            assert_eq!(
+                unit_values(&[q; 8])[3].to_bits(),
+                (q as f32 / 255.0).to_bits()
+            );
         }
     }
 

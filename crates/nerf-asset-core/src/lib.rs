@@ -2,11 +2,12 @@
 //!
 //! What it is for: [`Conventions`] (SEMANTICS.md's open choices as one serializable value),
 //! the prepared backend-independent [`Model`], the orbit [`Camera`], [`RenderOptions`] and
-//! [`Image`], the [`Backend`] trait, cancellation and progress ([`Control`]), and the scalar reference functions ([`reference`]) that
-//! both backends mirror. What it is not: it contains no backend (no rayon, no GPU code) and
+//! [`Image`], the [`Backend`] trait, cancellation and progress ([`Control`]), the scalar reference functions ([`reference`]) that
+//! both backends mirror, and the skip blocks ([`SkipBlocks`]) both marchers consult. What it is not: it contains no backend (no rayon, no GPU code) and
 //! does no file I/O; the format crate reads files.
 
 pub mod backend;
+pub mod blocks;
 pub mod camera;
 pub mod colour;
 pub mod control;
@@ -20,6 +21,7 @@ pub mod reference;
 pub mod render;
 
 pub use backend::Backend;
+pub use blocks::SkipBlocks;
 pub use camera::{resolve_orbit, Camera, CameraRequest, OrbitParams};
 pub use colour::{white_balance_gain, Tone};
 pub use control::{CancelToken, Control, ProgressFn};

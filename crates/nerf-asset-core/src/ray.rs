@@ -44,7 +44,20 @@ pub fn sample_point(o: Vec3, d: Vec3, t: f32, dt: f32) -> Vec3 {
 /// lattice (up to f32 rounding of the sum) while skipping the same free space.
 #[inline]
 pub fn distance_jump(t: f32, s: f32, m: f32, dt: f32) -> Option<f32> {
-    (s > m + dt).then(|| t + ((s - m) / dt).floor() * dt)
+    (s > m + dt).then(|| t + floor_non_negative((s - m) / dt) * dt)
+}
+
+/// `x.floor()` for the positive step counts of [`distance_jump`], without the libm call
+/// `floor` is on x86-64 without SSE4.1: truncation is floor for `x >= 0`, and an f32 that
+/// large is already an integer. Anything else (zero and its sign, negatives, NaN) goes to
+/// `floor` itself.
+#[inline]
+fn floor_non_negative(x: f32) -> f32 {
+    if x > 0.0 && x < 9.0e18 {
+        x as i64 as f32
+    } else {
+        x.floor()
+    }
 }
 
 /// Early termination threshold on transmittance (`Tr < 1/255` stops a ray).
@@ -86,6 +99,33 @@ pub fn final_pixel(c: [f32; 3], tr: f32, tone_scale: [f32; 3], background: [f32;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn floor_non_negative_is_floor(x in prop::num::f32::ANY) {
+            prop_assert_eq!(floor_non_negative(x).to_bits(), x.floor().to_bits());
+        }
+    }
+
+    #[test]
+    fn floor_non_negative_at_the_edges() {
+        for x in [
+            0.0f32,
+            -0.0,
+            0.5,
+            1.0,
+            1.0 - f32::EPSILON,
+            8388607.5,
+            16777217.0,
+            1e18,
+            1e30,
+            f32::INFINITY,
+            -1.5,
+        ] {
+            assert_eq!(floor_non_negative(x).to_bits(), x.floor().to_bits(), "{x}");
+        }
+    }
 
     #[test]
     fn slab_hits_misses_and_axis_parallel_rays() {

@@ -11,6 +11,10 @@ pub struct RenderOptions {
     pub distance_skip: bool,
     /// Section 9 occupancy skip (default on).
     pub occupancy_skip: bool,
+    /// Cross empty blocks of the density grid without reading the grids ([`crate::blocks`];
+    /// default on). It visits and skips exactly the steps the occupancy skip does, so the
+    /// image and the statistics do not change; off only to measure or test that.
+    pub block_skip: bool,
     pub background: [f32; 3],
     pub exposure: f32,
     pub gamma: f32,
@@ -26,6 +30,7 @@ impl RenderOptions {
             spp: 1,
             distance_skip: true,
             occupancy_skip: true,
+            block_skip: true,
             background: asset.background_color(),
             exposure: asset.exposure(),
             gamma: asset.gamma(),

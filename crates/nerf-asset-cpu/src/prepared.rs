@@ -5,7 +5,7 @@
 use half::f16;
 use nerf_asset_core::grid::GridGeometry;
 use nerf_asset_core::reference::level_is_dense;
-use nerf_asset_core::Model;
+use nerf_asset_core::{Model, SkipBlocks};
 
 use crate::huge::HugeTable;
 
@@ -27,6 +27,8 @@ pub struct CpuModel {
     pub(crate) distance: GridGeometry,
     /// The hash table the encoder reads (a copy of `core.table` on huge pages).
     pub(crate) table: HugeTable<f16>,
+    /// Empty blocks the march crosses without reading the grids.
+    pub(crate) blocks: SkipBlocks,
 }
 
 impl CpuModel {
@@ -56,8 +58,18 @@ impl CpuModel {
         };
         let density = geom(core.density.shape);
         let distance = geom(core.distance.shape);
+        // Two independent passes over different arrays (~10 and ~30 ms at full size).
+        let (table, blocks) = std::thread::scope(|s| {
+            let blocks = s.spawn(|| SkipBlocks::new(&core));
+            let table = HugeTable::new(&core.table);
+            (
+                table,
+                blocks.join().expect("building skip blocks does not panic"),
+            )
+        });
         CpuModel {
-            table: HugeTable::new(&core.table),
+            table,
+            blocks,
             core,
             levels,
             max_width,

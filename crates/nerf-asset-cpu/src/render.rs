@@ -9,7 +9,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::Vec3;
-use nerf_asset_core::grid::{blend_unit, distance_value, occupied};
+use nerf_asset_core::grid::{blend_units, distance_value, occupied, unit_values};
 use nerf_asset_core::ray::{
     alpha, distance_jump, final_pixel, sample_point, slab, subpixel, MIN_TRANSMITTANCE,
 };
@@ -17,7 +17,8 @@ use nerf_asset_core::reference::{
     activate_feature, deferred_pixel, density_from_raw, sample_color,
 };
 use nerf_asset_core::{
-    BackendError, Camera, ColorMode, Control, CoreError, Image, RenderOptions, RenderStats, Tone,
+    BackendError, Camera, ColorMode, Control, CoreError, Image, RenderOptions, RenderStats,
+    SkipBlocks, Tone,
 };
 use rayon::prelude::*;
 
@@ -58,7 +59,8 @@ struct Ray {
     occ_lo: [u32; 3],
     occ: bool,
     dist_lo: [u32; 3],
-    dist_qs: [u8; 8],
+    /// The distance cell's corner values as `q / 255`.
+    dist_units: [f32; 8],
 }
 
 const NO_CELL: [u32; 3] = [u32::MAX; 3];
@@ -93,6 +95,8 @@ struct Job<'a> {
     nf: usize,
     /// Whether the vdep MLP runs per sample (everything but split + deferred).
     vdep_per_sample: bool,
+    /// Whether empty blocks stand in for density-grid reads.
+    block_skip: bool,
 }
 
 fn option_error(option: &'static str, message: String) -> BackendError {
@@ -156,6 +160,7 @@ pub(crate) fn render(
         enc_len: 6 * c.viewdir_pos_freq,
         nf: c.n_spatial_features,
         vdep_per_sample: !(c.split_diffuse_vdep && c.conventions.color_mode == ColorMode::Deferred),
+        block_skip: o.block_skip,
     };
     let (w, h) = (cam.width as usize, cam.height as usize);
     let mut rgba = vec![0.0f32; w * h * 4];
@@ -303,14 +308,16 @@ fn advance(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Option<Vec3> {
     while ray.t < ray.t1 {
         let p = sample_point(ray.o, ray.d, ray.t, dt);
         stats.steps += 1;
+        // One unit coordinate for both grids (they span the same bbox).
+        let u = job.m.density.unit(p);
         if job.o.distance_skip {
             let g = &job.m.distance;
-            let cell = g.cell(g.continuous_index(p));
+            let cell = g.cell(g.continuous_index_of_unit(u));
             if lo_key(cell.lo) != ray.dist_lo {
                 ray.dist_lo = lo_key(cell.lo);
-                ray.dist_qs = g.corner_qs(&c.distance.data, &cell);
+                ray.dist_units = unit_values(&g.corner_qs(&c.distance.data, &cell));
             }
-            let s = distance_value(c.distance.max, blend_unit(&ray.dist_qs, cell.frac));
+            let s = distance_value(c.distance.max, blend_units(&ray.dist_units, cell.frac));
             if let Some(t) = distance_jump(ray.t, s, c.distance_spacing, dt) {
                 stats.skipped_distance += 1;
                 if t <= ray.t {
@@ -322,10 +329,12 @@ fn advance(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Option<Vec3> {
         }
         if job.o.occupancy_skip {
             let g = &job.m.density;
-            let cell = g.cell(g.continuous_index(p));
+            let cell = g.cell(g.continuous_index_of_unit(u));
             if lo_key(cell.lo) != ray.occ_lo {
                 ray.occ_lo = lo_key(cell.lo);
-                ray.occ = occupied(g.max_q(&c.density.data, &cell), c.q_tau);
+                // An empty block answers without reading the (large) density grid.
+                ray.occ = !(job.block_skip && job.m.blocks.is_empty(SkipBlocks::block_of(cell.lo)))
+                    && occupied(g.max_q(&c.density.data, &cell), c.q_tau);
             }
             if !ray.occ {
                 stats.skipped_occupancy += 1;

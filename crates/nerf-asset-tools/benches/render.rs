@@ -1,6 +1,7 @@
 //! The renderer's benchmark (issue: 800 x 800 <= 1.0 s): the full-size analytic sphere
 //! (reference shapes, 512^3 density grid), default camera, 1 spp, CPU backend with 2 threads,
-//! at 200^2, 400^2, 800^2 and 1600^2.
+//! at 200^2, 400^2, 800^2 and 1600^2, and at 800^2 without the skip blocks (what the march
+//! cost before them).
 //!
 //! `cargo bench -p nerf-asset-tools --bench render`. The asset takes about a minute to
 //! synthesize and bake, so it is cached as `target/bench/sphere-full.glb` (delete it to
@@ -93,6 +94,18 @@ fn bench(c: &mut Criterion) {
             |b, cam| b.iter(|| cpu.render(&m, cam, &o).expect("render")),
         );
     }
+    // The same 800^2 frame without the skip blocks (the march before them: same pixels).
+    let no_blocks = RenderOptions {
+        block_skip: false,
+        ..o.clone()
+    };
+    let cam = Camera::orbit(&p, 800, 800);
+    g.throughput(Throughput::Elements(800 * 800));
+    g.bench_with_input(
+        BenchmarkId::new("sphere_full_1spp_no_blocks", 800),
+        &cam,
+        |b, cam| b.iter(|| cpu.render(&m, cam, &no_blocks).expect("render")),
+    );
     g.finish();
 }
 

@@ -40,6 +40,10 @@ pub struct ModelParams {
     pub bbox_min: [f32; 4],
     pub bbox_max: [f32; 4],
     pub scal: [f32; 4],
+    /// Skip blocks (nerf-asset-core `blocks`): xyz blocks per axis, w the word offset of
+    /// their bits in the distance-grid buffer. All zero: none (the renderer then never sets
+    /// `FLAG_BLOCK_SKIP`).
+    pub blocks: [u32; 4],
 }
 
 /// Mirror of `struct Job` in nerf.wgsl (per dispatch).
@@ -91,6 +95,10 @@ pub mod codes {
     pub const GRID_ALIGN_CELL: u32 = 1;
     pub const FLAG_DISTANCE_SKIP: u32 = 1;
     pub const FLAG_OCCUPANCY_SKIP: u32 = 2;
+    /// Empty skip blocks answer the march's occupancy test (needs `Params.blocks`).
+    pub const FLAG_BLOCK_SKIP: u32 = 4;
+    /// Density cells per skip-block side (nerf-asset-core `blocks::BLOCK`).
+    pub const SKIP_BLOCK: u32 = nerf_asset_core::blocks::BLOCK as u32;
 
     /// Every code by its WGSL name.
     pub const ALL: &[(&str, u32)] = &[
@@ -111,6 +119,8 @@ pub mod codes {
         ("GRID_ALIGN_CELL", GRID_ALIGN_CELL),
         ("FLAG_DISTANCE_SKIP", FLAG_DISTANCE_SKIP),
         ("FLAG_OCCUPANCY_SKIP", FLAG_OCCUPANCY_SKIP),
+        ("FLAG_BLOCK_SKIP", FLAG_BLOCK_SKIP),
+        ("SKIP_BLOCK", SKIP_BLOCK),
     ];
 }
 
@@ -223,6 +233,7 @@ impl ModelParams {
             bbox_min: v4(m.bbox_min, m.warp_bound),
             bbox_max: v4(m.bbox_max, m.dt),
             scal: [m.distance.max, m.distance_spacing, m.density.max, 0.0],
+            blocks: [0; 4],
         }
     }
 }
@@ -289,7 +300,7 @@ mod tests {
     #[test]
     fn uniform_structs_are_16_byte_multiples() {
         assert_eq!(std::mem::size_of::<ModelParams>() % 16, 0);
-        assert_eq!(std::mem::size_of::<ModelParams>(), 80 + 5 * 16);
+        assert_eq!(std::mem::size_of::<ModelParams>(), 80 + 6 * 16);
         assert_eq!(std::mem::size_of::<JobParams>(), 48 + 6 * 16);
     }
 

@@ -34,7 +34,7 @@ use std::sync::{Arc, Mutex};
 
 use glam::Vec3;
 use nerf_asset_core::{
-    Backend, BackendError, Camera, Control, Image, Model, RenderOptions, RenderStats,
+    Backend, BackendError, Camera, Control, Image, Model, RenderOptions, RenderStats, SkipBlocks,
 };
 use wgpu::util::DeviceExt;
 
@@ -306,7 +306,12 @@ impl Backend for Wgpu {
             weights.push(0.0);
         }
         let density = layout::pack_u8(&model.density.data);
-        let distance = layout::pack_u8(&model.distance.data);
+        // The skip blocks' bits follow the distance grid's words in its buffer (a binding of
+        // their own would exceed WebGPU's default of 8 storage buffers per stage).
+        let mut distance = layout::pack_u8(&model.distance.data);
+        let blocks = SkipBlocks::new(model);
+        let blocks_offset = distance.len() as u32;
+        distance.extend_from_slice(&blocks.words);
         self.check_binding(
             "max_storage_buffer_binding_size (hash table)",
             table.len() as u64 * 4,
@@ -324,7 +329,9 @@ impl Backend for Wgpu {
             distance.len() as u64 * 4,
         )?;
         let kernels = self.kernels(bucket)?;
-        let params = ModelParams::new(model);
+        let mut params = ModelParams::new(model);
+        let d = blocks.dims.map(|v| v as u32);
+        params.blocks = [d[0], d[1], d[2], blocks_offset];
         let gpu = &self.shared.gpu;
         let device = &gpu.device;
         let (bind, buffers) = gpu.scoped("uploading the model", || {

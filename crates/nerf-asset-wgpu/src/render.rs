@@ -263,7 +263,7 @@ pub(crate) fn render_into(
         });
     }
     let tone = tone_scale(o)?;
-    use crate::layout::codes::{FLAG_DISTANCE_SKIP, FLAG_OCCUPANCY_SKIP};
+    use crate::layout::codes::{FLAG_BLOCK_SKIP, FLAG_DISTANCE_SKIP, FLAG_OCCUPANCY_SKIP};
     let flags = if o.distance_skip {
         FLAG_DISTANCE_SKIP
     } else {
@@ -272,7 +272,7 @@ pub(crate) fn render_into(
         FLAG_OCCUPANCY_SKIP
     } else {
         0
-    };
+    } | if o.block_skip { FLAG_BLOCK_SKIP } else { 0 };
     let spp = (n * n) as usize;
     let costs = m.costs;
     let slots = costs.slots(budget);

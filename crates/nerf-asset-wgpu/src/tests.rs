@@ -332,7 +332,7 @@ fn host_mirrors_match_the_wgsl_structs_member_by_member() {
     let params = host_offsets!(ModelParams;
         levels, table_size, features, table_pow2, grid_mode, warp, feature_act, dir_enc,
         dir_pi, color_mode, grid_order, grid_align, n_spatial, n_vdep, n_feat, freqs, split,
-        q_tau, spatial_out, vdep_out, dens_shape, dist_shape, bbox_min, bbox_max, scal);
+        q_tau, spatial_out, vdep_out, dens_shape, dist_shape, bbox_min, bbox_max, scal, blocks);
     let job = host_offsets!(JobParams;
         count, offset, level, flags, width, height, spp_side, aux, shape, eye, forward, right,
         up, background, tone);

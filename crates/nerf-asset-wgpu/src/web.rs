@@ -81,7 +81,7 @@ pub fn model_params() -> Struct {
             grid_order: U32, grid_align: U32, n_spatial: U32, n_vdep: U32, n_feat: U32,
             freqs: U32, split: U32, q_tau: U32, spatial_out: U32, vdep_out: U32,
             dens_shape: Vec4U32, dist_shape: Vec4U32, bbox_min: Vec4F32, bbox_max: Vec4F32,
-            scal: Vec4F32,
+            scal: Vec4F32, blocks: Vec4U32,
         ),
     }
 }

@@ -40,6 +40,7 @@ struct Params {
     bbox_min: vec4<f32>, // w: warp_bound
     bbox_max: vec4<f32>, // w: dt
     scal: vec4<f32>,     // x: distance_max, y: distance spacing m, z: density_max
+    blocks: vec4<u32>,   // skip blocks per axis, w: word offset of their bits in `distance`
 }
 
 // Per-dispatch values (layout mirrored by `JobParams` in layout.rs).
@@ -47,7 +48,7 @@ struct Job {
     count: u32,          // items in this dispatch
     offset: u32,         // global index of item 0 (render: first pixel of the tile)
     level: u32,          // hash_indices: level
-    flags: u32,          // render: FLAG_DISTANCE_SKIP | FLAG_OCCUPANCY_SKIP
+    flags: u32,          // render: FLAG_DISTANCE_SKIP | FLAG_OCCUPANCY_SKIP | FLAG_BLOCK_SKIP
     width: u32,
     height: u32,
     spp_side: u32,
@@ -288,6 +289,19 @@ fn occupied(p: vec3<f32>) -> bool {
         qmax = max(qmax, density_q(grid_index(n, i)));
     }
     return qmax >= P.q_tau;
+}
+
+// `occupied` for the march: the cell's skip block (nerf-asset-core blocks.rs), when empty,
+// answers without reading the density grid. Same answer, fewer reads.
+fn occupied_marching(p: vec3<f32>, use_blocks: bool) -> bool {
+    if (use_blocks) {
+        let b = vec3<u32>(floor(grid_coord(p, P.dens_shape.xyz))) / SKIP_BLOCK;
+        let n = (b.x * P.blocks.y + b.y) * P.blocks.z + b.z;
+        if (((distance[P.blocks.w + n / 32u] >> (n % 32u)) & 1u) == 1u) {
+            return false;
+        }
+    }
+    return occupied(p);
 }
 
 // distance = distance_max * (trilinear q / 255)^2.
@@ -585,6 +599,7 @@ fn ray_march(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     let m = P.scal.y;
     let dist_skip = (J.flags & FLAG_DISTANCE_SKIP) != 0u;
     let occ_skip = (J.flags & FLAG_OCCUPANCY_SKIP) != 0u;
+    let block_skip = (J.flags & FLAG_BLOCK_SKIP) != 0u;
     let deferred = is_deferred();
     let nf = P.n_feat;
     if (!deferred) {
@@ -619,7 +634,7 @@ fn ray_march(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
                     continue;
                 }
             }
-            if (occ_skip && !occupied(p)) {
+            if (occ_skip && !occupied_marching(p, block_skip)) {
                 let tj = t + dt;
                 skip_occ++;
                 if (tj <= t) {
