@@ -261,3 +261,38 @@ fn a_wgpu_choice_is_never_moved() {
     assert!(e.to_string().starts_with("GPU device lost: "), "{e}");
     assert_eq!(scene.kind(), BackendKind::Wgpu);
 }
+
+#[test]
+fn preparing_an_owned_asset_is_preparing_a_borrowed_one() {
+    // `prepare_owned` moves the table and grids instead of copying them: same model, same
+    // settings, same frame, on every backend.
+    let asset = assets::sphere();
+    for engine in engines("facade::preparing_an_owned_asset_is_preparing_a_borrowed_one") {
+        let mut borrowed = engine.prepare(&asset, &Default::default()).unwrap();
+        let mut owned = engine
+            .prepare_owned(asset.clone(), &Default::default())
+            .unwrap();
+        let (a, b) = (borrowed.model(), owned.model());
+        assert_eq!(a.table, b.table);
+        assert_eq!(a.density, b.density);
+        assert_eq!(a.distance, b.distance);
+        assert_eq!(
+            (a.q_tau, a.dt, a.distance_spacing),
+            (b.q_tau, b.dt, b.distance_spacing)
+        );
+        assert_eq!(borrowed.default_orbit(), owned.default_orbit());
+        assert_eq!(borrowed.default_options(), owned.default_options());
+        let (x, y) = (
+            borrowed.render_default(20, 14).unwrap(),
+            owned.render_default(20, 14).unwrap(),
+        );
+        assert_eq!(x, y, "{}", engine.name());
+    }
+    // What the settings copy keeps and leaves out.
+    let light = asset.without_payloads();
+    assert!(light.hash_grid.table.is_empty() && light.density.data.is_empty());
+    assert_eq!(light.hash_grid.shape, asset.hash_grid.shape);
+    assert_eq!(light.density.shape, asset.density.shape);
+    assert_eq!(light.optional, asset.optional);
+    assert_eq!(light.spatial_mlp, asset.spatial_mlp);
+}

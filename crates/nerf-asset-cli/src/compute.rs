@@ -53,13 +53,25 @@ impl ComputeArgs {
     /// The engine `--backend` asks for. Its notes (what `auto` chose and why, a fallback as
     /// it happens) go to stderr as `note: ...` lines.
     pub fn engine(&self) -> Result<Engine> {
-        let engine = Engine::new(self.backend.into())
+        let engine = self.engine_unannounced()?;
+        self.announce(&engine);
+        Ok(engine)
+    }
+
+    /// [`ComputeArgs::engine`] without the note on what `auto` chose, for a caller that
+    /// creates the engine while it loads the file and speaks only once the file is good
+    /// ([`ComputeArgs::announce`]).
+    pub fn engine_unannounced(&self) -> Result<Engine> {
+        Ok(Engine::new(self.backend.into())
             .with_context(|| format!("--backend {}", BackendChoice::from(self.backend)))?
-            .on_note(|n| eprintln!("note: {n}"));
+            .on_note(|n| eprintln!("note: {n}")))
+    }
+
+    /// The note on what `auto` chose and why (nothing for an explicit `--backend`).
+    pub fn announce(&self, engine: &Engine) {
         if self.backend == BackendArg::Auto {
             eprintln!("note: {}", engine.note());
         }
-        Ok(engine)
     }
 }
 

@@ -25,6 +25,13 @@ pub struct DenseLayer {
     pub b: Vec<f32>,
 }
 
+/// The large arrays of a model, shared.
+struct Payloads {
+    table: Arc<Vec<f16>>,
+    density: Arc<Grid>,
+    distance: Arc<Grid>,
+}
+
 /// The asset prepared for inference.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -104,11 +111,47 @@ pub fn q_tau(density_max: f32, sigma_threshold: f32) -> u32 {
 
 impl Model {
     /// Prepares `asset` under `conventions`. Fails only on shapes that do not chain (an asset
-    /// that passed the format crate's validation always prepares).
+    /// that passed the format crate's validation always prepares). The hash table and the
+    /// grids are copied; [`Model::from_asset`] moves them instead.
     pub fn new(asset: &Asset, conventions: &Conventions) -> Result<Model, CoreError> {
+        let payloads = Payloads {
+            table: Arc::new(asset.hash_grid.table.clone()),
+            density: Arc::new(asset.density.clone()),
+            distance: Arc::new(asset.distance.clone()),
+        };
+        Model::assemble(asset, payloads, conventions)
+    }
+
+    /// [`Model::new`] taking the asset: its hash table and grids (nearly all of a full-size
+    /// asset's memory) move into the model instead of being copied.
+    pub fn from_asset(mut asset: Asset, conventions: &Conventions) -> Result<Model, CoreError> {
+        let take = |g: &mut Grid| Grid {
+            shape: g.shape,
+            data: std::mem::take(&mut g.data),
+            max: g.max,
+        };
+        let payloads = Payloads {
+            table: Arc::new(std::mem::take(&mut asset.hash_grid.table)),
+            density: Arc::new(take(&mut asset.density)),
+            distance: Arc::new(take(&mut asset.distance)),
+        };
+        Model::assemble(&asset, payloads, conventions)
+    }
+
+    /// The model of `asset` whose large arrays are `payloads` (the asset's own are not read).
+    fn assemble(
+        asset: &Asset,
+        payloads: Payloads,
+        conventions: &Conventions,
+    ) -> Result<Model, CoreError> {
+        let Payloads {
+            table,
+            density,
+            distance,
+        } = payloads;
         let [levels, table_size, features] = asset.hash_grid.shape;
         if asset.hash_grid.res.len() != levels
-            || asset.hash_grid.table.len() != levels * table_size * features
+            || table.len() != levels * table_size * features
             || table_size == 0
         {
             return Err(CoreError::Shape(
@@ -142,10 +185,7 @@ impl Model {
                 "vdep MLP must output at least 3 values".into(),
             ));
         }
-        for (name, g) in [
-            ("density", &asset.density),
-            ("distance_grid", &asset.distance),
-        ] {
+        for (name, g) in [("density", &*density), ("distance_grid", &*distance)] {
             if g.shape.contains(&0) || g.data.len() != g.shape.iter().product::<usize>() {
                 return Err(CoreError::Shape(format!(
                     "{name}: shape {:?} does not match {} values",
@@ -165,7 +205,7 @@ impl Model {
             crate::GridAlign::Node => 1.0 / (n.max(2) - 1) as f32,
             crate::GridAlign::Cell => 1.0 / n as f32,
         };
-        let s = asset.distance.shape;
+        let s = distance.shape;
         let distance_spacing =
             (extent * Vec3::new(spacing(s[0]), spacing(s[1]), spacing(s[2]))).length();
         Ok(Model {
@@ -174,13 +214,13 @@ impl Model {
             table_size,
             features,
             res: asset.hash_grid.res.clone(),
-            table: Arc::new(asset.hash_grid.table.clone()),
+            q_tau: q_tau(density.max, asset.sigma_threshold),
+            table,
             spatial,
             vdep,
-            density: Arc::new(asset.density.clone()),
-            distance: Arc::new(asset.distance.clone()),
+            density,
+            distance,
             sigma_threshold: asset.sigma_threshold,
-            q_tau: q_tau(asset.density.max, asset.sigma_threshold),
             bbox_min,
             bbox_max,
             warp_bound: asset.warp_bound(),

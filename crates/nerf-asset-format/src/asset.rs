@@ -182,6 +182,32 @@ macro_rules! accessor {
 }
 
 impl Asset {
+    /// A copy with the hash table's values and the two grids' values left out (their
+    /// shapes and scales kept): the settings and MLPs, for code that needs them after the
+    /// large arrays moved elsewhere (e.g. into a prepared model).
+    pub fn without_payloads(&self) -> Asset {
+        let grid = |g: &Grid| Grid {
+            shape: g.shape,
+            data: Vec::new(),
+            max: g.max,
+        };
+        Asset {
+            hash_grid: HashGrid {
+                shape: self.hash_grid.shape,
+                res: self.hash_grid.res.clone(),
+                table: Vec::new(),
+            },
+            spatial_mlp: self.spatial_mlp.clone(),
+            vdep_mlp: self.vdep_mlp.clone(),
+            density: grid(&self.density),
+            distance: grid(&self.distance),
+            sigma_threshold: self.sigma_threshold,
+            optional: self.optional.clone(),
+            mesh: self.mesh.clone(),
+            unknown: self.unknown.clone(),
+        }
+    }
+
     /// The mesh when there is one with at least one face (SEMANTICS.md section 12: empty or
     /// absent means no mesh).
     pub fn mesh_if_any(&self) -> Option<&Mesh> {

@@ -106,6 +106,12 @@ impl Engine {
         Scene::prepare(self.clone(), asset, conventions)
     }
 
+    /// [`Engine::prepare`] taking the asset: its hash table and grids move into the scene
+    /// instead of being copied (about 160 MiB of copying at full size).
+    pub fn prepare_owned(&self, asset: Asset, conventions: &Conventions) -> Result<Scene, Error> {
+        Scene::prepare_owned(self.clone(), asset, conventions)
+    }
+
     /// Runs `work` on the backend and returns its result. Under `auto`, a device fault on
     /// wgpu ([`DeviceFault`]) sends one note and runs `work` again on the CPU, which then
     /// stays this engine's backend; `work` must therefore not have published outputs yet.

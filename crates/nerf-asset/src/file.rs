@@ -83,6 +83,13 @@ impl AssetFile {
         }
     }
 
+    /// The extension node [`AssetFile::node`] names, taken out of the file (whose asset can
+    /// then move into a scene: [`crate::Engine::prepare_owned`]).
+    pub fn into_node(mut self, node: Option<usize>) -> Result<AssetNode, Error> {
+        let at = self.node_position(node)?;
+        Ok(self.document.nodes.swap_remove(at))
+    }
+
     /// The position in `document.nodes` of [`AssetFile::node`].
     pub fn node_position(&self, node: Option<usize>) -> Result<usize, Error> {
         let n = self.node(node)?.node_index;

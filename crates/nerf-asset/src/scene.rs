@@ -31,25 +31,55 @@ impl std::fmt::Debug for Scene {
     }
 }
 
+/// What a scene keeps of its asset besides the model: the camera and colour settings.
+struct Settings {
+    orbit: OrbitParams,
+    ranges: CameraRanges,
+    options: RenderOptions,
+}
+
+impl Settings {
+    fn of(asset: &Asset) -> Settings {
+        Settings {
+            orbit: resolve_orbit(asset, &CameraRequest::default()).0,
+            ranges: CameraRanges::of(asset),
+            options: RenderOptions::from_asset(asset),
+        }
+    }
+}
+
 impl Scene {
     pub(crate) fn prepare(
-        mut engine: Engine,
+        engine: Engine,
         asset: &Asset,
         conventions: &Conventions,
     ) -> Result<Scene, Error> {
-        let model = Model::new(asset, conventions)?;
+        let settings = Settings::of(asset);
+        Scene::on_engine(engine, Model::new(asset, conventions)?, settings)
+    }
+
+    pub(crate) fn prepare_owned(
+        engine: Engine,
+        asset: Asset,
+        conventions: &Conventions,
+    ) -> Result<Scene, Error> {
+        let settings = Settings::of(&asset);
+        Scene::on_engine(engine, Model::from_asset(asset, conventions)?, settings)
+    }
+
+    /// The scene of `model` on `engine`, with its asset's camera and colour settings.
+    fn on_engine(mut engine: Engine, model: Model, settings: Settings) -> Result<Scene, Error> {
         let prepared = match engine.backend().prepare(&model) {
             Err(e) if engine.fall_back(&e) => engine.backend().prepare(&model)?,
             r => r?,
         };
-        let (orbit, _) = resolve_orbit(asset, &CameraRequest::default());
         Ok(Scene {
             engine,
             prepared,
             model,
-            orbit,
-            ranges: CameraRanges::of(asset),
-            options: RenderOptions::from_asset(asset),
+            orbit: settings.orbit,
+            ranges: settings.ranges,
+            options: settings.options,
         })
     }
 

@@ -140,18 +140,32 @@ pub fn run(args: &Args) -> Result<Status> {
 
     let mut phases = Phases::default();
     let t_open = Instant::now();
-    let file = common::open(&args.file)?;
-    phases.load(t_open.elapsed(), &file.timings);
-    let node = file.node(args.shot.node)?;
-    let asset = &node.asset;
+    // The backend's device probe (tens of ms under `auto`) overlaps the file's load.
+    let (file, engine, waited) = std::thread::scope(|s| {
+        let engine = s.spawn(|| args.shot.compute.engine_unannounced());
+        let file = common::open(&args.file);
+        let t_wait = Instant::now();
+        let engine = engine
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (file, engine, t_wait.elapsed())
+    });
+    // A bad file is the one error, as without the overlap.
+    let file = file?;
+    let engine = engine?;
+    args.shot.compute.announce(&engine);
+    phases.load(t_open.elapsed() - waited, &file.timings);
+    phases.add("backend", waited);
+    let node = file.into_node(args.shot.node)?;
+    let node_index = node.node_index;
+    // The table and grids move into the scene; the frames need only the asset's settings.
+    let settings = node.asset.without_payloads();
+    let asset = &settings;
     let conventions = args.shot.compute.conventions()?;
     let t_prepare = Instant::now();
-    let mut scene = args
-        .shot
-        .compute
-        .engine()?
-        .prepare(asset, &conventions)
-        .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
+    let mut scene = engine
+        .prepare_owned(node.asset, &conventions)
+        .with_context(|| format!("{}: node {node_index}", args.file.display()))?;
     phases.add("prepare", t_prepare.elapsed());
 
     // The frame request is the facade's: `serve`'s /render resolves the same way.
