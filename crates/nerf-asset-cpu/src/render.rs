@@ -298,83 +298,123 @@ fn start_ray(job: &Job, o: Vec3, d: Vec3, pixel: u32) -> Ray {
     ray
 }
 
-/// Advances `ray` through skipped space to its next sample point, or `None` when it leaves
-/// the box. A step too small to change `t` in f32 (a camera absurdly far away) ends the ray
-/// rather than loop forever.
-#[inline]
-fn advance(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Option<Vec3> {
-    let c = &job.m.core;
-    let dt = c.dt;
-    while ray.t < ray.t1 {
-        let p = sample_point(ray.o, ray.d, ray.t, dt);
-        stats.steps += 1;
-        // One unit coordinate for both grids (they span the same bbox).
-        let u = job.m.density.unit(p);
-        if job.o.distance_skip {
-            let g = &job.m.distance;
-            let cell = g.cell(g.continuous_index_of_unit(u));
-            if lo_key(cell.lo) != ray.dist_lo {
-                ray.dist_lo = lo_key(cell.lo);
-                ray.dist_units = unit_values(&g.corner_qs(&c.distance.data, &cell));
-            }
-            let s = distance_value(c.distance.max, blend_units(&ray.dist_units, cell.frac));
-            if let Some(t) = distance_jump(ray.t, s, c.distance_spacing, dt) {
-                stats.skipped_distance += 1;
-                if t <= ray.t {
-                    return None;
-                }
-                ray.t = t;
-                continue;
-            }
-        }
-        if job.o.occupancy_skip {
-            let g = &job.m.density;
-            let cell = g.cell(g.continuous_index_of_unit(u));
-            if lo_key(cell.lo) != ray.occ_lo {
-                ray.occ_lo = lo_key(cell.lo);
-                // An empty block answers without reading the (large) density grid.
-                ray.occ = !(job.block_skip && job.m.blocks.is_empty(SkipBlocks::block_of(cell.lo)))
-                    && occupied(g.max_q(&c.density.data, &cell), c.q_tau);
-            }
-            if !ray.occ {
-                stats.skipped_occupancy += 1;
-                let t = ray.t + dt;
-                if t <= ray.t {
-                    return None;
-                }
-                ray.t = t;
-                continue;
-            }
-        }
-        return Some(p);
-    }
-    None
+/// What one march step of a ray did.
+enum Step {
+    /// Skipped (a distance jump or an unoccupied step): step again.
+    Skipped,
+    /// Reached a sample to evaluate at this point.
+    Sample(Vec3),
+    /// Left the box (or `t` stopped changing in f32: a camera absurdly far away).
+    Done,
 }
 
-/// Marches rays `0..ng` of the group to completion.
+/// One step of the section 9 march of `ray` from its `t`: a distance jump, an occupancy
+/// skip, or the sample point to evaluate. A step too small to change `t` in f32 ends the
+/// ray rather than loop forever.
+#[inline(always)]
+fn step(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Step {
+    let c = &job.m.core;
+    let dt = c.dt;
+    if !(ray.t < ray.t1) {
+        return Step::Done;
+    }
+    let p = sample_point(ray.o, ray.d, ray.t, dt);
+    stats.steps += 1;
+    // One unit coordinate for both grids (they span the same bbox).
+    let u = job.m.density.unit(p);
+    if job.o.distance_skip {
+        let g = &job.m.distance;
+        let cell = g.cell(g.continuous_index_of_unit(u));
+        if lo_key(cell.lo) != ray.dist_lo {
+            ray.dist_lo = lo_key(cell.lo);
+            ray.dist_units = unit_values(&g.corner_qs(&c.distance.data, &cell));
+        }
+        let s = distance_value(c.distance.max, blend_units(&ray.dist_units, cell.frac));
+        if let Some(t) = distance_jump(ray.t, s, c.distance_spacing, dt) {
+            stats.skipped_distance += 1;
+            if t <= ray.t {
+                return Step::Done;
+            }
+            ray.t = t;
+            return Step::Skipped;
+        }
+    }
+    if job.o.occupancy_skip {
+        let g = &job.m.density;
+        let cell = g.cell(g.continuous_index_of_unit(u));
+        if lo_key(cell.lo) != ray.occ_lo {
+            ray.occ_lo = lo_key(cell.lo);
+            // An empty block answers without reading the (large) density grid.
+            ray.occ = !(job.block_skip && job.m.blocks.is_empty(SkipBlocks::block_of(cell.lo)))
+                && occupied(g.max_q(&c.density.data, &cell), c.q_tau);
+        }
+        if !ray.occ {
+            stats.skipped_occupancy += 1;
+            let t = ray.t + dt;
+            if t <= ray.t {
+                return Step::Done;
+            }
+            ray.t = t;
+            return Step::Skipped;
+        }
+    }
+    Step::Sample(p)
+}
+
+/// Rays stepped in turn, one step each: a step is a long chain of dependent operations
+/// (division, cell, blend, jump), and the chains of different rays overlap in the CPU.
+const INTERLEAVE: usize = 8;
+
+/// Marches rays `0..ng` of the group to completion. Each round takes every live ray to its
+/// next sample; samples are evaluated in batches of `LANES`. A ray's own steps stay in
+/// order, so interleaving rays changes nothing in the result.
 fn march_group(job: &Job, scr: &mut Scratch, ng: usize, stats: &mut RenderStats) {
+    const FREE: u32 = u32::MAX;
     scr.active.clear();
     scr.active
         .extend((0..ng as u32).filter(|&r| !scr.rays[r as usize].done));
     while !scr.active.is_empty() {
         let mut nl = 0;
-        let mut k = 0;
-        while k < scr.active.len() {
-            let r = scr.active[k];
-            match advance(job, &mut scr.rays[r as usize], stats) {
-                Some(p) => {
-                    scr.pts[nl] = p;
-                    scr.lanes[nl] = r;
-                    nl += 1;
-                    k += 1;
-                    if nl == LANES {
-                        evaluate(job, scr, nl, stats);
-                        nl = 0;
-                    }
+        let mut next = 0;
+        let mut slots = [FREE; INTERLEAVE];
+        let mut live = 0;
+        for s in slots.iter_mut() {
+            if next < scr.active.len() {
+                *s = scr.active[next];
+                next += 1;
+                live += 1;
+            }
+        }
+        while live > 0 {
+            for si in 0..INTERLEAVE {
+                let r = slots[si];
+                if r == FREE {
+                    continue;
                 }
-                None => {
+                let finished = match step(job, &mut scr.rays[r as usize], stats) {
+                    Step::Skipped => continue,
+                    Step::Sample(p) => {
+                        scr.pts[nl] = p;
+                        scr.lanes[nl] = r;
+                        nl += 1;
+                        if nl == LANES {
+                            evaluate(job, scr, nl, stats);
+                            nl = 0;
+                        }
+                        false
+                    }
+                    Step::Done => true,
+                };
+                if finished {
                     scr.rays[r as usize].done = true;
-                    scr.active.swap_remove(k);
+                }
+                // This ray is through for the round: the slot takes the next one.
+                if next < scr.active.len() {
+                    slots[si] = scr.active[next];
+                    next += 1;
+                } else {
+                    slots[si] = FREE;
+                    live -= 1;
                 }
             }
         }
