@@ -65,6 +65,56 @@ pub(crate) fn decode(s: &str, expected: usize) -> Result<(Vec<u8>, Compressed), 
 /// payloads inflate straight into it, so the only other buffer is the base64-decoded bytes.
 pub(crate) fn decode_into(s: &str, out: &mut [u8]) -> Result<Compressed, DecodeError> {
     let b64 = strip_data_uri(s).map_err(DecodeError::Base64)?;
+    if let Some(kind) = stream_compressed(b64, out) {
+        return Ok(kind);
+    }
+    decode_whole(b64, out)
+}
+
+/// The common case without the compressed bytes in memory at once: a gzip or zlib payload
+/// inflated while its base64 is decoded, straight into `out` (for a full-size density grid
+/// that saves a 70 MiB buffer at the peak of a load). `None` when the payload is anything
+/// else (raw, corrupt, another size): [`decode_whole`] then decides and reports it, so every
+/// message stays what it was.
+fn stream_compressed(b64: &str, out: &mut [u8]) -> Option<Compressed> {
+    let head = STANDARD.decode(b64.get(..4)?).ok()?;
+    let kind = detect(&head);
+    // A raw array of exactly the expected size may start like a header: the whole path
+    // knows what to do with it.
+    if kind == Compressed::Raw || decoded_len(b64) == Some(out.len()) {
+        return None;
+    }
+    let bytes = io::BufReader::with_capacity(
+        1 << 16,
+        base64::read::DecoderReader::new(b64.as_bytes(), &STANDARD),
+    );
+    let inflated = match kind {
+        Compressed::Gzip => {
+            read_exact_size(flate2::bufread::MultiGzDecoder::new(bytes), out, "gzip").is_ok()
+        }
+        Compressed::Zlib => {
+            let mut dec = flate2::bufread::ZlibDecoder::new(bytes);
+            // The zlib stream must also be the whole payload (no trailing bytes).
+            read_exact_size(&mut dec, out, "zlib").is_ok()
+                && matches!(dec.into_inner().read(&mut [0u8; 1]), Ok(0))
+        }
+        Compressed::Raw => false,
+    };
+    inflated.then_some(kind)
+}
+
+/// Bytes that canonical, padded base64 of this length decodes to (`None`: not a multiple
+/// of 4 characters).
+fn decoded_len(b64: &str) -> Option<usize> {
+    if b64.len() % 4 != 0 {
+        return None;
+    }
+    let padding = b64.bytes().rev().take(2).filter(|&c| c == b'=').count();
+    Some((b64.len() / 4 * 3).saturating_sub(padding))
+}
+
+/// [`decode_into`] with the base64 decoded in full first: raw payloads, and every error.
+fn decode_whole(b64: &str, out: &mut [u8]) -> Result<Compressed, DecodeError> {
     let bytes = STANDARD
         .decode(b64)
         .map_err(|e| DecodeError::Base64(format!("invalid base64: {}", lower(&e.to_string()))))?;
