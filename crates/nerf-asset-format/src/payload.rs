@@ -491,6 +491,23 @@ mod tests {
             Code::ShapeMismatch
         );
         assert_eq!(decode("data:abc", 4).unwrap_err().code(), Code::BadBase64);
+        // A zlib stream followed by bytes is refused whole, streamed or not.
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Compression::default());
+        std::io::Write::write_all(&mut z, &zeros[..1000]).unwrap();
+        let mut zlib = z.finish().unwrap();
+        assert_eq!(
+            decode(&uri(&zlib), 1000).unwrap(),
+            (zeros[..1000].to_vec(), Compressed::Zlib)
+        );
+        zlib.extend_from_slice(b"xyz");
+        match decode(&uri(&zlib), 1000).unwrap_err() {
+            DecodeError::Compression(m) => assert!(m.contains("3 trailing bytes"), "{m}"),
+            e => panic!("{e:?}"),
+        }
+        // A corrupt base64 character inside a gzip payload is still a base64 error.
+        let mut bad = uri(&gz(&zeros[..1000]));
+        bad.replace_range(bad.len() - 9..bad.len() - 8, "*");
+        assert_eq!(decode(&bad, 1000).unwrap_err().code(), Code::BadBase64);
         // Unpadded base64 is rejected.
         assert_eq!(decode("AAE", 2).unwrap_err().code(), Code::BadBase64);
     }
