@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Whole-command timings of the speed issue, as a user runs them: `render` 800 x 800 of the
+# full-size sphere (CPU, 2 threads), `inspect` of the full-size random asset (wall time and
+# peak RSS), and `bench`'s full query on 1M points of that asset. Each command runs RUNS
+# times (default 7); the script prints every run and the median.
+#
+#   scripts/perf-commands.sh            # builds the release CLI and the assets if missing
+#   RUNS=11 scripts/perf-commands.sh
+#
+# Assets (written once under target/perf, ~37 and ~128 MiB):
+#   nerf-asset synth sphere --full -o target/perf/sphere-full.gltf
+#   nerf-asset synth random --full -o target/perf/full.gltf
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RUNS=${RUNS:-7}
+BIN=target/release/nerf-asset
+cargo build --release -q
+mkdir -p target/perf
+[ -f target/perf/sphere-full.gltf ] || $BIN synth sphere --full -o target/perf/sphere-full.gltf
+[ -f target/perf/full.gltf ] || $BIN synth random --full -o target/perf/full.gltf
+OUT=$(mktemp -d)
+trap 'rm -rf "$OUT"' EXIT
+
+median() { sort -g | awk '{ v[NR] = $1 } END { print v[int((NR + 1) / 2)] }'; }
+
+echo "== render 800 x 800, full-size sphere, cpu (2 threads): wall s, render phase ms"
+for i in $(seq "$RUNS"); do
+  /usr/bin/time -f "%e" -o "$OUT/t" $BIN render target/perf/sphere-full.gltf -o "$OUT/r.png" \
+    --force --width 800 --height 800 --backend cpu --timings 2>"$OUT/err" >"$OUT/log"
+  wall=$(cat "$OUT/t")
+  phase=$(grep -o 'render [0-9.]* ms' "$OUT/err" | grep -o '[0-9.]*' | head -1)
+  echo "run $i: wall $wall s, render $phase ms; $(grep timings "$OUT/err")"
+  echo "$wall" >>"$OUT/render_wall"
+  echo "$phase" >>"$OUT/render_phase"
+done
+echo "median: wall $(median <"$OUT/render_wall") s, render phase $(median <"$OUT/render_phase") ms"
+
+echo "== inspect, full-size random asset: wall s, peak RSS MiB"
+for i in $(seq "$RUNS"); do
+  /usr/bin/time -f "%e %M" -o "$OUT/t" $BIN inspect target/perf/full.gltf >/dev/null 2>&1
+  read -r wall rss <"$OUT/t"
+  echo "run $i: wall $wall s, peak RSS $((rss / 1024)) MiB"
+  echo "$wall" >>"$OUT/inspect_wall"
+  echo "$((rss / 1024))" >>"$OUT/inspect_rss"
+done
+echo "median: wall $(median <"$OUT/inspect_wall") s, peak RSS $(median <"$OUT/inspect_rss") MiB"
+
+echo "== bench --points 1000000, full-size random asset, cpu: the query stage"
+for i in $(seq "$RUNS"); do
+  $BIN bench target/perf/full.gltf --backend cpu --points 1000000 --reps 3 2>/dev/null |
+    grep -i 'query' | head -3 | sed "s/^/run $i: /"
+done
