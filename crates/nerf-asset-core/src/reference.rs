@@ -60,6 +60,26 @@ pub fn sample_color(mode: ColorMode, split: bool, s_rgb: [f32; 3], v_rgb: [f32; 
     }
 }
 
+/// [`sample_color`] given `diffuse = s_rgb.map(sigmoid)` already computed (a query returns
+/// both): the same values without evaluating those three sigmoids again.
+#[inline]
+pub fn sample_color_with_diffuse(
+    mode: ColorMode,
+    split: bool,
+    diffuse: [f32; 3],
+    s_rgb: [f32; 3],
+    v_rgb: [f32; 3],
+) -> [f32; 3] {
+    if split && mode == ColorMode::LogitSum {
+        return sample_color(mode, split, s_rgb, v_rgb);
+    }
+    let spec = v_rgb.map(sigmoid);
+    if !split {
+        return spec;
+    }
+    [0, 1, 2].map(|c| (diffuse[c] + spec[c]).min(1.0))
+}
+
 /// SEMANTICS.md section 7 `deferred` pixel colour (premultiplied): `min(Cd + A * spec, A)`
 /// with `spec = sigmoid(v[0..3])` of the vdep run once on `[Fs / A, enc(d)]`.
 #[inline]
@@ -160,6 +180,23 @@ pub fn grid_index(order: GridOrder, shape: [usize; 3], i: usize, j: usize, k: us
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn colour_with_precomputed_diffuse_is_sample_color() {
+        let s = [-2.5f32, 0.3, 4.0];
+        let v = [1.5f32, -0.7, 0.01];
+        for mode in [
+            ColorMode::Additive,
+            ColorMode::LogitSum,
+            ColorMode::Deferred,
+        ] {
+            for split in [true, false] {
+                let want = sample_color(mode, split, s, v).map(f32::to_bits);
+                let got = sample_color_with_diffuse(mode, split, s.map(sigmoid), s, v);
+                assert_eq!(got.map(f32::to_bits), want, "{mode:?} split {split}");
+            }
+        }
+    }
 
     #[test]
     fn hash_of_hand_computed_vertices() {

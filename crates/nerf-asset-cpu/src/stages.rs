@@ -5,7 +5,8 @@ use glam::Vec3;
 use nerf_asset_core::grid::{blend_unit, distance_value, occupied};
 use nerf_asset_core::query::check_query_lengths;
 use nerf_asset_core::reference::{
-    activate_feature, density_from_raw, encode_direction, level_coords, sample_color, sigmoid, warp,
+    activate_feature, density_from_raw, encode_direction, level_coords, sample_color_with_diffuse,
+    sigmoid, warp,
 };
 use nerf_asset_core::{BackendError, QueryOutput};
 use rayon::prelude::*;
@@ -389,9 +390,10 @@ pub(crate) fn query(
                     simd::vdep(fma, m, batch);
                     store_rows(&batch.v, 0..vo, nl, &mut vd[b0 * vo..(b0 + nl) * vo]);
                     for lane in 0..nl {
-                        col[b0 + lane] = sample_color(
+                        col[b0 + lane] = sample_color_with_diffuse(
                             c.conventions.color_mode,
                             c.split_diffuse_vdep,
+                            dif[b0 + lane],
                             [1, 2, 3].map(|j| Batch::at(&batch.s, j, lane)),
                             [0, 1, 2].map(|j| Batch::at(&batch.v, j, lane)),
                         );
