@@ -315,7 +315,9 @@ enum Step {
 fn step(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Step {
     let c = &job.m.core;
     let dt = c.dt;
-    if !(ray.t < ray.t1) {
+    // Also false when either is NaN: such a ray ends too.
+    let inside = ray.t < ray.t1;
+    if !inside {
         return Step::Done;
     }
     let p = sample_point(ray.o, ray.d, ray.t, dt);

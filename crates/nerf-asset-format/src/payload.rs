@@ -106,7 +106,7 @@ fn stream_compressed(b64: &str, out: &mut [u8]) -> Option<Compressed> {
 /// Bytes that canonical, padded base64 of this length decodes to (`None`: not a multiple
 /// of 4 characters).
 fn decoded_len(b64: &str) -> Option<usize> {
-    if b64.len() % 4 != 0 {
+    if !b64.len().is_multiple_of(4) {
         return None;
     }
     let padding = b64.bytes().rev().take(2).filter(|&c| c == b'=').count();
