@@ -1,15 +1,16 @@
 //! Skip blocks: one coarse occupancy level over the density grid (instant-ngp marches
 //! through a multi-scale occupancy bitfield), so that the march of SEMANTICS.md section 9
-//! decides most occupancy skips without reading the density grid (512^3 bytes at full size:
-//! nearly every step of a ray is a cache miss there).
+//! decides most occupancy skips without reading the density grid (8 nodes of a 128 MiB
+//! grid at full size, against one bit of 256 KiB). Measured on the full-size sphere the gain
+//! is small (about 2%, BENCHMARKS.md): a ray caches its cell and a tile's rays are coherent,
+//! so those reads mostly hit the cache there.
 //!
 //! The density grid's cells (the lower node `lo` of a point's 8 nodes, section 8, `lo` in
 //! `[0, N - 1]` per axis) are grouped in blocks of [`BLOCK`]^3, one bit each: a block is
 //! *empty* when no node of any of its cells is occupied (`q >= q_tau`). Every point whose
 //! cell lies in an empty block is unoccupied, so a backend that finds a step's block empty
 //! skips the step exactly as the per-cell test would: samples, images and statistics are
-//! bit-identical with and without blocks. The blocks are 64^3 bits (32 KiB) for a 512^3
-//! grid with 4^3 cells per block: they stay in cache.
+//! bit-identical with and without blocks. A 512^3 grid has 128^3 blocks of 4^3 cells.
 //!
 //! (Tried and dropped: a second bit for "the distance skip cannot jump anywhere in the
 //! block", to cross such blocks without the distance lookup too. On the full-size sphere no
