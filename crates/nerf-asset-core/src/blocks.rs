@@ -137,19 +137,10 @@ fn any_at_least(
 mod tests {
     use super::*;
     use crate::conventions::GridAlign;
-    use crate::grid::{occupied, GridGeometry};
+    use crate::grid::occupied;
+    use crate::grid::tests::geom;
     use glam::Vec3;
     use proptest::prelude::*;
-
-    fn geom(shape: [usize; 3], order: GridOrder, align: GridAlign) -> GridGeometry {
-        GridGeometry {
-            shape,
-            order,
-            align,
-            bbox_min: Vec3::splat(-1.0),
-            bbox_max: Vec3::splat(1.0),
-        }
-    }
 
     /// Sparse runs of high values in a zero grid.
     fn sparse_grid(shape: [usize; 3], seed: u64) -> Grid {

@@ -210,10 +210,11 @@ pub fn density_value(density_max: f32, s: f32) -> f32 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn geom(shape: [usize; 3], order: GridOrder, align: GridAlign) -> GridGeometry {
+    /// A grid over the default box [-1, 1]^3 (also used by the skip blocks' tests).
+    pub(crate) fn geom(shape: [usize; 3], order: GridOrder, align: GridAlign) -> GridGeometry {
         GridGeometry {
             shape,
             order,

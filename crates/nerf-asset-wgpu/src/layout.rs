@@ -41,8 +41,8 @@ pub struct ModelParams {
     pub bbox_max: [f32; 4],
     pub scal: [f32; 4],
     /// Skip blocks (nerf-asset-core `blocks`): xyz blocks per axis, w the word offset of
-    /// their bits in the distance-grid buffer. All zero: none (the renderer then never sets
-    /// `FLAG_BLOCK_SKIP`).
+    /// their bits in the distance-grid buffer. `Wgpu::prepare` always sets them; a host that
+    /// leaves them zero (the browser page) must not set `FLAG_BLOCK_SKIP`.
     pub blocks: [u32; 4],
 }
 

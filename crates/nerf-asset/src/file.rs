@@ -101,3 +101,33 @@ impl AssetFile {
             .unwrap_or(0))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A shipped fixture with a second extension node (glTF node 2, another threshold).
+    fn two_nodes() -> AssetFile {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/valid/sphere.gltf");
+        let mut file = AssetFile::open(path).expect("the shipped sphere fixture");
+        let mut second = file.document.nodes[0].clone();
+        second.node_index = 2;
+        second.asset.sigma_threshold = file.asset().sigma_threshold * 2.0;
+        file.document.nodes.push(second);
+        file
+    }
+
+    #[test]
+    fn into_node_takes_the_node_asked_for() {
+        let s = two_nodes().asset().sigma_threshold;
+        let first = two_nodes().into_node(None).unwrap();
+        assert_eq!((first.node_index, first.asset.sigma_threshold), (0, s));
+        let second = two_nodes().into_node(Some(2)).unwrap();
+        assert_eq!(
+            (second.node_index, second.asset.sigma_threshold),
+            (2, 2.0 * s)
+        );
+        let e = two_nodes().into_node(Some(1)).unwrap_err().to_string();
+        assert!(e.contains("--node 1") && e.contains("0, 2"), "{e}");
+    }
+}
