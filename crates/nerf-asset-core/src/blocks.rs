@@ -76,7 +76,8 @@ fn node_ranges(n: usize) -> Vec<(usize, usize)> {
 /// Per block `ranges[0][bx] x ranges[1][by] x ranges[2][bz]` (inclusive node ranges) of a
 /// grid of logical `shape` stored in `order`: whether any node holds at least `threshold`.
 /// Block order `(bx * ny + by) * nz + bz`. Per block row of the two slower storage axes, the
-/// element-wise maximum of its storage rows (vectorized), then one pass along the row.
+/// element-wise maximum of its storage rows (vectorized), then one pass along the row;
+/// slabs of blocks on the slowest axis run on separate threads.
 fn any_at_least(
     data: &[u8],
     shape: [usize; 3],
@@ -97,8 +98,11 @@ fn any_at_least(
         return hit;
     }
     let t = threshold as u8;
-    let mut acc = vec![0u8; s2];
-    for (b0, &(lo0, hi0)) in r0.iter().enumerate() {
+    // One slab of blocks (a `b0`) at a time; slabs are independent, so a few threads share
+    // them (a full-size grid is a 128 MiB pass).
+    let slab = nb[1] * nb[2];
+    let one_slab = |b0: usize, out: &mut [bool], acc: &mut [u8]| {
+        let (lo0, hi0) = r0[b0];
         for (b1, &(lo1, hi1)) in r1.iter().enumerate() {
             acc.fill(0);
             for i0 in lo0..=hi0 {
@@ -109,11 +113,24 @@ fn any_at_least(
                     }
                 }
             }
-            let out = &mut hit[(b0 * nb[1] + b1) * nb[2]..][..nb[2]];
-            for (o, &(lo, hi)) in out.iter_mut().zip(r2) {
+            for (o, &(lo, hi)) in out[b1 * nb[2]..][..nb[2]].iter_mut().zip(r2) {
                 *o = acc[lo..=hi].iter().any(|&q| q >= t);
             }
         }
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(8));
+    let per_thread = nb[0].div_ceil(threads).max(1);
+    if slab > 0 {
+        std::thread::scope(|s| {
+            for (part, chunk) in hit.chunks_mut(per_thread * slab).enumerate() {
+                s.spawn(move || {
+                    let mut acc = vec![0u8; s2];
+                    for (k, out) in chunk.chunks_mut(slab).enumerate() {
+                        one_slab(part * per_thread + k, out, &mut acc);
+                    }
+                });
+            }
+        });
     }
     match order {
         GridOrder::C => hit,

@@ -2,6 +2,8 @@
 //! need. The hash table stays f16 (decoded on load with F16C where available): half the
 //! footprint of f32 measured faster, as lookups are cache-miss bound.
 
+use std::sync::OnceLock;
+
 use half::f16;
 use nerf_asset_core::grid::GridGeometry;
 use nerf_asset_core::reference::level_is_dense;
@@ -27,8 +29,10 @@ pub struct CpuModel {
     pub(crate) distance: GridGeometry,
     /// The hash table the encoder reads (a copy of `core.table` on huge pages).
     pub(crate) table: HugeTable<f16>,
-    /// Empty blocks the march crosses without reading the grids.
-    pub(crate) blocks: SkipBlocks,
+    /// Empty blocks the march consults instead of the density grid, built by the first
+    /// render that uses them (nothing else does: queries, bakes and calibration skip the
+    /// ~30 ms a full-size grid takes).
+    blocks: OnceLock<SkipBlocks>,
 }
 
 impl CpuModel {
@@ -58,24 +62,20 @@ impl CpuModel {
         };
         let density = geom(core.density.shape);
         let distance = geom(core.distance.shape);
-        // Two independent passes over different arrays (~10 and ~30 ms at full size).
-        let (table, blocks) = std::thread::scope(|s| {
-            let blocks = s.spawn(|| SkipBlocks::new(&core));
-            let table = HugeTable::new(&core.table);
-            (
-                table,
-                blocks.join().expect("building skip blocks does not panic"),
-            )
-        });
         CpuModel {
-            table,
-            blocks,
+            table: HugeTable::new(&core.table),
+            blocks: OnceLock::new(),
             core,
             levels,
             max_width,
             density,
             distance,
         }
+    }
+
+    /// The skip blocks of the density grid (built on first use).
+    pub(crate) fn blocks(&self) -> &SkipBlocks {
+        self.blocks.get_or_init(|| SkipBlocks::new(&self.core))
     }
 
     /// The backend-independent model this was prepared from.

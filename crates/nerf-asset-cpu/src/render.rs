@@ -95,8 +95,8 @@ struct Job<'a> {
     nf: usize,
     /// Whether the vdep MLP runs per sample (everything but split + deferred).
     vdep_per_sample: bool,
-    /// Whether empty blocks stand in for density-grid reads.
-    block_skip: bool,
+    /// The empty blocks that stand in for density-grid reads (`None`: not used).
+    blocks: Option<&'a SkipBlocks>,
 }
 
 fn option_error(option: &'static str, message: String) -> BackendError {
@@ -160,7 +160,8 @@ pub(crate) fn render(
         enc_len: 6 * c.viewdir_pos_freq,
         nf: c.n_spatial_features,
         vdep_per_sample: !(c.split_diffuse_vdep && c.conventions.color_mode == ColorMode::Deferred),
-        block_skip: o.block_skip,
+        // Built here, before the bands start, when this render is the first to use them.
+        blocks: (o.block_skip && o.occupancy_skip).then(|| m.blocks()),
     };
     let (w, h) = (cam.width as usize, cam.height as usize);
     let mut rgba = vec![0.0f32; w * h * 4];
@@ -347,7 +348,9 @@ fn step(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Step {
         if lo_key(cell.lo) != ray.occ_lo {
             ray.occ_lo = lo_key(cell.lo);
             // An empty block answers without reading the (large) density grid.
-            ray.occ = !(job.block_skip && job.m.blocks.is_empty(SkipBlocks::block_of(cell.lo)))
+            ray.occ = !job
+                .blocks
+                .is_some_and(|b| b.is_empty(SkipBlocks::block_of(cell.lo)))
                 && occupied(g.max_q(&c.density.data, &cell), c.q_tau);
         }
         if !ray.occ {
