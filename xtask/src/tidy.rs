@@ -5,7 +5,7 @@
 //! `cargo test --workspace` fails when the layering breaks.
 //!
 //! ```text
-//! format <- core <- {cpu, wgpu} <- facade (nerf-asset) <- tools <- {cli, view, py}
+//! format <- core <- {cpu, wgpu} <- facade (nerf-asset) <- {tools, web, view} <- fit <- {cli, py}
 //! ```
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
@@ -141,10 +141,20 @@ const RULES: &[Rule] = &[
         allowed: &[],
         why: LIBRARY_WHY,
     },
-    // The `nerf-asset` binary: arguments, files and messages on the facade and tools.
+    // The trainer: creates assets, baking their grids with the tools' bake and checking itself
+    // with the engine's render, so one height above the tools (ARCHITECTURE.md puts it beside
+    // them; it needs the bake, and crates of one height may not name each other).
+    Rule {
+        krate: "nerf-asset-fit",
+        role: Role::Layer(5),
+        forbidden: &["anyhow"],
+        allowed: &[],
+        why: LIBRARY_WHY,
+    },
+    // The `nerf-asset` binary: arguments, files and messages on the facade, tools and fit.
     Rule {
         krate: "nerf-asset-cli",
-        role: Role::Layer(5),
+        role: Role::Layer(6),
         forbidden: FRONT_END_FORBIDDEN,
         allowed: &[],
         why: FRONT_END_WHY,
@@ -174,7 +184,7 @@ const RULES: &[Rule] = &[
     // The Python bindings: a front end like the CLI.
     Rule {
         krate: "nerf-asset-py",
-        role: Role::Layer(5),
+        role: Role::Layer(6),
         forbidden: FRONT_END_FORBIDDEN,
         allowed: &[],
         why: FRONT_END_WHY,

@@ -1,0 +1,8 @@
+//! `nerf-asset-fit`: the trainer that *creates* ADOBE_nerf_asset models.
+//!
+//! What it is for: the forward and backward passes of the spec's fixed architecture (hash-grid
+//! encoding, spatial and view-dependent MLPs, SEMANTICS.md's activations and colour path), the
+//! optimizer, export to the format, and the sources of supervision (a textured mesh; posed
+//! images). What it is not: a general autodiff library (the architecture is fixed, so its
+//! gradients are written by hand), a renderer (it checks itself with the engine's render), or
+//! a file writer of its own (it writes through the format's writer).
