@@ -6,3 +6,7 @@
 //! images). What it is not: a general autodiff library (the architecture is fixed, so its
 //! gradients are written by hand), a renderer (it checks itself with the engine's render), or
 //! a file writer of its own (it writes through the format's writer).
+
+pub mod oracle;
+
+pub use oracle::SurfaceOracle;
