@@ -10,3 +10,15 @@
 pub mod oracle;
 
 pub use oracle::SurfaceOracle;
+pub mod error;
+pub mod kernels;
+pub mod net;
+
+pub use error::FitError;
+pub use kernels::{
+    AdamConfig, Batch, CpuKernels, DensityTarget, LossWeights, StepStats, TrainKernels,
+};
+pub use net::{NetShape, Network, Preset};
+pub mod analytic;
+pub mod distill;
+pub mod export;

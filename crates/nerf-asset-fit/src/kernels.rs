@@ -1,0 +1,551 @@
+//! The hot loops of training behind one seam, [`TrainKernels`], and their CPU implementation.
+//!
+//! Design: a training step is `forward_backward` (encoding, both MLPs, the loss of
+//! SEMANTICS.md sections 5-7's outputs against per-sample targets, the hand-written backward
+//! and the hash grid's scatter-add into a gradient table) then `adam_step` (dense Adam for the
+//! MLPs, lazy Adam for the table: only the rows the batch touched move, with the global step's
+//! bias correction, as TensorFlow's LazyAdam and instant-ngp do). A wgpu implementation goes
+//! beside [`CpuKernels`] as another `TrainKernels` (in a `kernels_wgpu` module behind a
+//! feature): it would keep the table, the Adam moments and the gradient table on the device
+//! and read back only [`StepStats`] and, at export, the parameters.
+//!
+//! Determinism: samples are processed in fixed chunks of [`CHUNK`]; MLP gradients are summed
+//! per chunk and the chunk sums added in chunk order; the table scatter runs one level per task,
+//! each in sample order. The result therefore depends on the seed alone, not on the thread
+//! count.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use nerf_asset_core::reference::sigmoid;
+
+use crate::net::{encode_dir, Dense, Network, MAX_WIDTH};
+
+/// Samples per work unit (fixed: the order of the gradient sums depends on it).
+pub const CHUNK: usize = 256;
+
+/// What a sample's raw density output `s[0]` is trained towards.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DensityTarget {
+    /// `s[0]` should equal the value (the surface's shell).
+    Exact(f32),
+    /// Any `s[0] >= value` is right (deep inside: opaque).
+    AtLeast(f32),
+    /// Any `s[0] <= value` is right (far outside: empty).
+    AtMost(f32),
+}
+
+/// One training batch: positions (asset frame), unit view directions and targets.
+#[derive(Debug, Clone, Default)]
+pub struct Batch {
+    pub points: Vec<Vec3>,
+    pub dirs: Vec<Vec3>,
+    pub density: Vec<DensityTarget>,
+    /// Display-referred target colour of each sample (used where `colour_weight > 0`).
+    pub colour: Vec<[f32; 3]>,
+    pub colour_weight: Vec<f32>,
+}
+
+impl Batch {
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    pub fn clear(&mut self) {
+        self.points.clear();
+        self.dirs.clear();
+        self.density.clear();
+        self.colour.clear();
+        self.colour_weight.clear();
+    }
+}
+
+/// Weights of the two loss terms: `density * (s0 - target)^2 + colour * w * |c - target|^2`,
+/// averaged over the batch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LossWeights {
+    pub density: f32,
+    pub colour: f32,
+}
+
+/// What one `forward_backward` measured.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepStats {
+    /// Mean loss over the batch.
+    pub loss: f64,
+    /// Sum of squared colour errors over the samples with colour weight, per channel, ...
+    pub colour_sq_err: f64,
+    /// ... and the number of channel values summed.
+    pub colour_count: u64,
+    pub samples: u64,
+}
+
+impl StepStats {
+    /// PSNR (dB) of the sample colours against their targets.
+    pub fn colour_psnr(&self) -> f64 {
+        if self.colour_count == 0 {
+            return f64::NAN;
+        }
+        let mse = self.colour_sq_err / self.colour_count as f64;
+        -10.0 * mse.max(1e-12).log10()
+    }
+}
+
+/// Adam hyper-parameters (instant-ngp's: beta 0.9 / 0.99, eps 1e-15).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdamConfig {
+    pub beta1: f32,
+    pub beta2: f32,
+    pub eps: f32,
+    /// The MLPs' learning rate relative to the step's (the table's).
+    pub mlp_lr_scale: f32,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        AdamConfig {
+            beta1: 0.9,
+            beta2: 0.99,
+            eps: 1e-15,
+            mlp_lr_scale: 1.0,
+        }
+    }
+}
+
+/// The seam for the hot loops of a training step (see the module doc).
+pub trait TrainKernels {
+    /// Forward, loss and backward over `batch`; leaves the gradients for [`TrainKernels::adam_step`].
+    fn forward_backward(
+        &mut self,
+        net: &Network,
+        batch: &Batch,
+        weights: &LossWeights,
+    ) -> StepStats;
+    /// Applies one Adam step of learning rate `lr` with the gradients of the last
+    /// `forward_backward`, then clears them.
+    fn adam_step(&mut self, net: &mut Network, adam: &AdamConfig, lr: f32);
+}
+
+/// The CPU implementation: rayon over fixed chunks, per-level scatter, lazy table Adam.
+#[derive(Debug)]
+pub struct CpuKernels {
+    mlp_grad: Vec<f32>,
+    mlp_m: Vec<f32>,
+    mlp_v: Vec<f32>,
+    table_grad: Vec<f32>,
+    table_m: Vec<f32>,
+    table_v: Vec<f32>,
+    /// Per row: the step (from 1) whose batch last touched it, to list each row once.
+    stamp: Vec<u32>,
+    /// Per level: the rows (relative to the level) the current batch touched.
+    touched: Vec<Vec<u32>>,
+    d_enc: Vec<f32>,
+    step: u32,
+}
+
+/// Offsets of each layer's weights in the flat MLP parameter vector (weights then bias,
+/// spatial layers then vdep layers).
+fn layer_offsets(net: &Network) -> Vec<usize> {
+    let mut off = 0;
+    net.spatial
+        .iter()
+        .chain(&net.vdep)
+        .map(|l| {
+            let o = off;
+            off += l.params();
+            o
+        })
+        .collect()
+}
+
+impl CpuKernels {
+    pub fn new(net: &Network) -> CpuKernels {
+        let n = net.table.len();
+        let rows = net.shape.levels * net.shape.table_size;
+        let p = net.mlp_params();
+        CpuKernels {
+            mlp_grad: vec![0.0; p],
+            mlp_m: vec![0.0; p],
+            mlp_v: vec![0.0; p],
+            table_grad: vec![0.0; n],
+            table_m: vec![0.0; n],
+            table_v: vec![0.0; n],
+            stamp: vec![0; rows],
+            touched: vec![Vec::new(); net.shape.levels],
+            d_enc: Vec::new(),
+            step: 0,
+        }
+    }
+
+    /// The MLP gradients of the last `forward_backward` (layout: per layer weights
+    /// `w[i * n_out + o]` then bias; spatial layers, then vdep layers).
+    pub fn mlp_grad(&self) -> &[f32] {
+        &self.mlp_grad
+    }
+
+    /// The table gradient of the last `forward_backward`, laid out as `Network::table`.
+    pub fn table_grad(&self) -> &[f32] {
+        &self.table_grad
+    }
+
+    /// Rows touched by the last batch, in total.
+    pub fn touched_rows(&self) -> usize {
+        self.touched.iter().map(Vec::len).sum()
+    }
+}
+
+#[inline]
+fn layer_fwd(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
+    let y = &mut y[..l.n_out];
+    y.copy_from_slice(&l.b);
+    for (i, &xi) in x[..l.n_in].iter().enumerate() {
+        let wr = &l.w[i * l.n_out..(i + 1) * l.n_out];
+        for (yo, &wo) in y.iter_mut().zip(wr) {
+            *yo += xi * wo;
+        }
+    }
+    if relu {
+        y.iter_mut().for_each(|v| *v = v.max(0.0));
+    }
+}
+
+/// Backward of `y = x W + b` given `dy`: accumulates `gw`, `gb`, writes `dx[..n]` for the
+/// first `n` inputs (`n = dx.len()`).
+#[inline]
+fn layer_bwd(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx: &mut [f32]) {
+    let dy = &dy[..l.n_out];
+    let (gw, gb) = g.split_at_mut(l.n_in * l.n_out);
+    for (b, &d) in gb.iter_mut().zip(dy) {
+        *b += d;
+    }
+    for (i, &xi) in x[..l.n_in].iter().enumerate() {
+        if xi == 0.0 {
+            continue;
+        }
+        let gr = &mut gw[i * l.n_out..(i + 1) * l.n_out];
+        for (gwo, &d) in gr.iter_mut().zip(dy) {
+            *gwo += xi * d;
+        }
+    }
+    for (i, dxi) in dx.iter_mut().enumerate() {
+        let wr = &l.w[i * l.n_out..(i + 1) * l.n_out];
+        *dxi = wr.iter().zip(dy).map(|(&w, &d)| w * d).sum();
+    }
+}
+
+/// Per-thread activations of one sample: `acts[k]` is the input of layer k.
+struct Scratch {
+    spatial: Vec<[f32; MAX_WIDTH]>,
+    vdep: Vec<[f32; MAX_WIDTH]>,
+    dy: [f32; MAX_WIDTH],
+    dx: [f32; MAX_WIDTH],
+}
+
+impl Scratch {
+    fn new(net: &Network) -> Scratch {
+        Scratch {
+            spatial: vec![[0.0; MAX_WIDTH]; net.spatial.len() + 1],
+            vdep: vec![[0.0; MAX_WIDTH]; net.vdep.len() + 1],
+            dy: [0.0; MAX_WIDTH],
+            dx: [0.0; MAX_WIDTH],
+        }
+    }
+}
+
+/// Raw spatial output `s` and (when `dir` is given and the vdep MLP is live) raw vdep
+/// output `v` of one point; the scratch keeps every layer's input for the backward.
+fn forward_sample(net: &Network, p: Vec3, dir: Option<Vec3>, sc: &mut Scratch) {
+    net.encode(p, &mut sc.spatial[0]);
+    let n = net.spatial.len();
+    for (k, l) in net.spatial.iter().enumerate() {
+        let (a, b) = sc.spatial.split_at_mut(k + 1);
+        layer_fwd(l, &a[k], &mut b[0], k + 1 < n);
+    }
+    if let Some(d) = dir {
+        let nf = net.shape.spatial_out() - 4;
+        let s = sc.spatial[n];
+        let z = &mut sc.vdep[0];
+        z[..nf].copy_from_slice(&s[4..4 + nf]);
+        encode_dir(d, net.shape.viewdir_pos_freq, &mut z[nf..]);
+        let m = net.vdep.len();
+        for (k, l) in net.vdep.iter().enumerate() {
+            let (a, b) = sc.vdep.split_at_mut(k + 1);
+            layer_fwd(l, &a[k], &mut b[0], k + 1 < m);
+        }
+    }
+}
+
+/// The raw spatial output `s` (stride `spatial_out`) and sample colour (SEMANTICS.md
+/// section 7, additive) of each point seen along `dirs`: the trainer's own inference,
+/// checked against the engine's query in the tests.
+pub fn predict(net: &Network, points: &[Vec3], dirs: &[Vec3]) -> (Vec<f32>, Vec<[f32; 3]>) {
+    let so = net.shape.spatial_out();
+    let per: Vec<(Vec<f32>, Vec<[f32; 3]>)> = points
+        .par_chunks(CHUNK)
+        .zip(dirs.par_chunks(CHUNK))
+        .map(|(ps, ds)| {
+            let mut sc = Scratch::new(net);
+            let mut s_out = Vec::with_capacity(ps.len() * so);
+            let mut c_out = Vec::with_capacity(ps.len());
+            for (&p, &d) in ps.iter().zip(ds) {
+                let d = d.normalize_or_zero();
+                forward_sample(net, p, (!net.vdep_frozen).then_some(d), &mut sc);
+                let s = &sc.spatial[net.spatial.len()][..so];
+                let v = vdep_logits(net, &sc);
+                s_out.extend_from_slice(s);
+                c_out.push([0, 1, 2].map(|c| (sigmoid(s[1 + c]) + sigmoid(v[c])).min(1.0)));
+            }
+            (s_out, c_out)
+        })
+        .collect();
+    let mut s = Vec::with_capacity(points.len() * so);
+    let mut c = Vec::with_capacity(points.len());
+    for (a, b) in per {
+        s.extend(a);
+        c.extend(b);
+    }
+    (s, c)
+}
+
+#[inline]
+fn vdep_logits(net: &Network, sc: &Scratch) -> [f32; 3] {
+    if net.vdep_frozen {
+        let b = &net.vdep.last().expect("validated").b;
+        [b[0], b[1], b[2]]
+    } else {
+        let v = &sc.vdep[net.vdep.len()];
+        [v[0], v[1], v[2]]
+    }
+}
+
+/// Forward, loss and backward of one chunk: returns its MLP gradient sum and stats, writes
+/// the encoding's gradient `d_enc`.
+#[allow(clippy::too_many_arguments)]
+fn chunk_fwd_bwd(
+    net: &Network,
+    batch: &Batch,
+    range: std::ops::Range<usize>,
+    weights: &LossWeights,
+    inv_n: f32,
+    offsets: &[usize],
+    n_params: usize,
+    d_enc: &mut [f32],
+) -> (Vec<f32>, StepStats) {
+    let mut g = vec![0.0f32; n_params];
+    let mut sc = Scratch::new(net);
+    let mut stats = StepStats::default();
+    let e_len = net.shape.encoded_len();
+    let ns = net.spatial.len();
+    let nv = net.vdep.len();
+    let so = net.shape.spatial_out();
+    let nf = so - 4;
+    let mut ds = [0.0f32; MAX_WIDTH];
+    for (j, i) in range.enumerate() {
+        let cw = batch.colour_weight[i];
+        let live_vdep = cw > 0.0 && !net.vdep_frozen;
+        forward_sample(
+            net,
+            batch.points[i],
+            live_vdep.then_some(batch.dirs[i]),
+            &mut sc,
+        );
+        let s = sc.spatial[ns];
+        ds[..so].iter_mut().for_each(|x| *x = 0.0);
+        // Density term on the raw output s0 (the density grid bakes s0; sigma = exp(s0)).
+        let r = match batch.density[i] {
+            DensityTarget::Exact(t) => s[0] - t,
+            DensityTarget::AtLeast(t) => (s[0] - t).min(0.0),
+            DensityTarget::AtMost(t) => (s[0] - t).max(0.0),
+        };
+        let mut loss = (weights.density * r * r) as f64;
+        ds[0] = 2.0 * weights.density * r * inv_n;
+        let mut dv = [0.0f32; 4];
+        if cw > 0.0 {
+            let v = vdep_logits(net, &sc);
+            let t = batch.colour[i];
+            for c in 0..3 {
+                let diff = sigmoid(s[1 + c]);
+                let spec = sigmoid(v[c]);
+                let sum = diff + spec;
+                let col = sum.min(1.0);
+                let e = col - t[c];
+                loss += (weights.colour * cw * e * e) as f64;
+                stats.colour_sq_err += (e * e) as f64;
+                stats.colour_count += 1;
+                if sum < 1.0 {
+                    let dc = 2.0 * weights.colour * cw * e * inv_n;
+                    ds[1 + c] = dc * diff * (1.0 - diff);
+                    dv[c] = dc * spec * (1.0 - spec);
+                }
+            }
+        }
+        stats.loss += loss;
+        if live_vdep {
+            // Backward through the vdep MLP into the features s[4..].
+            sc.dy[..4].copy_from_slice(&dv);
+            for k in (0..nv).rev() {
+                let l = &net.vdep[k];
+                let off = offsets[ns + k];
+                let n_dx = if k == 0 { nf } else { l.n_in };
+                let (x, dy, dx) = (&sc.vdep[k], &sc.dy, &mut sc.dx[..n_dx]);
+                layer_bwd(l, x, dy, &mut g[off..off + l.params()], dx);
+                if k > 0 {
+                    // Through the ReLU of the layer below's output (= this layer's input).
+                    for (o, d) in sc.dy[..l.n_in].iter_mut().enumerate() {
+                        *d = if sc.vdep[k][o] > 0.0 { sc.dx[o] } else { 0.0 };
+                    }
+                }
+            }
+            ds[4..4 + nf].copy_from_slice(&sc.dx[..nf]);
+        }
+        sc.dy[..so].copy_from_slice(&ds[..so]);
+        let de = &mut d_enc[j * e_len..(j + 1) * e_len];
+        for k in (0..ns).rev() {
+            let l = &net.spatial[k];
+            let off = offsets[k];
+            let (x, dy) = (&sc.spatial[k], &sc.dy);
+            if k == 0 {
+                layer_bwd(l, x, dy, &mut g[off..off + l.params()], de);
+            } else {
+                let dx = &mut sc.dx[..l.n_in];
+                layer_bwd(l, x, dy, &mut g[off..off + l.params()], dx);
+                for (o, d) in sc.dy[..l.n_in].iter_mut().enumerate() {
+                    *d = if sc.spatial[k][o] > 0.0 {
+                        sc.dx[o]
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+    }
+    (g, stats)
+}
+
+impl TrainKernels for CpuKernels {
+    fn forward_backward(
+        &mut self,
+        net: &Network,
+        batch: &Batch,
+        weights: &LossWeights,
+    ) -> StepStats {
+        let n = batch.len();
+        let e_len = net.shape.encoded_len();
+        self.d_enc.resize(n * e_len, 0.0);
+        let offsets = layer_offsets(net);
+        let n_params = self.mlp_grad.len();
+        let inv_n = 1.0 / n.max(1) as f32;
+        let parts: Vec<(Vec<f32>, StepStats)> = self
+            .d_enc
+            .par_chunks_mut(CHUNK * e_len)
+            .enumerate()
+            .map(|(c, de)| {
+                let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+                chunk_fwd_bwd(net, batch, range, weights, inv_n, &offsets, n_params, de)
+            })
+            .collect();
+        let mut stats = StepStats {
+            samples: n as u64,
+            ..StepStats::default()
+        };
+        for (g, s) in parts {
+            for (a, b) in self.mlp_grad.iter_mut().zip(&g) {
+                *a += b;
+            }
+            stats.loss += s.loss;
+            stats.colour_sq_err += s.colour_sq_err;
+            stats.colour_count += s.colour_count;
+        }
+        stats.loss *= inv_n as f64;
+
+        // The encoding's scatter-add, one level per task, in sample order.
+        self.step += 1;
+        let step = self.step;
+        let t = net.shape.table_size;
+        let f = net.shape.features;
+        let d_enc = &self.d_enc;
+        self.table_grad
+            .par_chunks_mut(t * f)
+            .zip(self.stamp.par_chunks_mut(t))
+            .zip(self.touched.par_iter_mut())
+            .enumerate()
+            .for_each(|(l, ((grad, stamp), touched))| {
+                let base = (l * t) as u32;
+                for (i, &p) in batch.points.iter().enumerate() {
+                    let g = &d_enc[i * e_len + l * f..i * e_len + (l + 1) * f];
+                    if g.iter().all(|&x| x == 0.0) {
+                        continue;
+                    }
+                    let (rows, ws) = net.corners(net.unit(p), l);
+                    for b in 0..8 {
+                        let r = (rows[b] - base) as usize;
+                        if stamp[r] != step {
+                            stamp[r] = step;
+                            touched.push(r as u32);
+                        }
+                        let gr = &mut grad[r * f..(r + 1) * f];
+                        for k in 0..f {
+                            gr[k] += ws[b] * g[k];
+                        }
+                    }
+                }
+            });
+        stats
+    }
+
+    fn adam_step(&mut self, net: &mut Network, adam: &AdamConfig, lr: f32) {
+        let t = self.step.max(1) as i32;
+        let bc1 = 1.0 - adam.beta1.powi(t);
+        let bc2 = 1.0 - adam.beta2.powi(t);
+        let (b1, b2, eps) = (adam.beta1, adam.beta2, adam.eps);
+        let update = move |p: &mut f32, g: f32, m: &mut f32, v: &mut f32, lr: f32| {
+            *m = b1 * *m + (1.0 - b1) * g;
+            *v = b2 * *v + (1.0 - b2) * g * g;
+            *p -= lr * (*m / bc1) / ((*v / bc2).sqrt() + eps);
+        };
+        // Dense Adam over the MLPs (a frozen vdep MLP keeps its constant).
+        let mlp_lr = lr * adam.mlp_lr_scale;
+        let mut off = 0;
+        let n_spatial = net.spatial.len();
+        let frozen = net.vdep_frozen;
+        for (k, l) in net
+            .spatial
+            .iter_mut()
+            .chain(net.vdep.iter_mut())
+            .enumerate()
+        {
+            let live = k < n_spatial || !frozen;
+            for p in l.w.iter_mut().chain(l.b.iter_mut()) {
+                if live {
+                    let g = self.mlp_grad[off];
+                    update(p, g, &mut self.mlp_m[off], &mut self.mlp_v[off], mlp_lr);
+                }
+                self.mlp_grad[off] = 0.0;
+                off += 1;
+            }
+        }
+        // Lazy Adam over the rows the batch touched, one level per task.
+        let tsz = net.shape.table_size;
+        let f = net.shape.features;
+        net.table
+            .par_chunks_mut(tsz * f)
+            .zip(self.table_grad.par_chunks_mut(tsz * f))
+            .zip(self.table_m.par_chunks_mut(tsz * f))
+            .zip(self.table_v.par_chunks_mut(tsz * f))
+            .zip(self.touched.par_iter_mut())
+            .for_each(|((((p, g), m), v), touched)| {
+                for &r in touched.iter() {
+                    let r = r as usize * f;
+                    for k in r..r + f {
+                        update(&mut p[k], g[k], &mut m[k], &mut v[k], lr);
+                        g[k] = 0.0;
+                    }
+                }
+                touched.clear();
+            });
+    }
+}

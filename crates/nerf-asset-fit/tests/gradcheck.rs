@@ -1,0 +1,247 @@
+//! Hand-written gradients against central finite differences: every MLP layer, the
+//! activations and colour path, and the hash grid's scatter-add into the table.
+#![allow(clippy::needless_range_loop)] // FD perturbs parameter j of a clone: the index is the point.
+
+use glam::Vec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use nerf_asset_fit::kernels::{Batch, CpuKernels, DensityTarget, LossWeights, TrainKernels};
+use nerf_asset_fit::net::{NetShape, Network};
+
+/// A tiny network: 2 levels of 64 rows x 2 features, 8 -> 8 spatial, 16 -> 8 -> 4 vdep.
+fn tiny(frozen: bool) -> Network {
+    let shape = NetShape {
+        levels: 2,
+        table_size: 64,
+        features: 2,
+        res: vec![3, 5],
+        spatial_widths: vec![8, 8],
+        vdep_widths: vec![8, 4],
+        viewdir_pos_freq: 2,
+    };
+    let mut net = Network::new(shape, 1.0, frozen, 7).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    // Values of order one, so every path carries gradient.
+    net.table
+        .iter_mut()
+        .for_each(|v| *v = rng.gen_range(-1.0..1.0));
+    for l in net
+        .spatial
+        .iter_mut()
+        .chain(net.vdep.iter_mut().filter(|_| !frozen))
+    {
+        l.b.iter_mut().for_each(|b| *b = rng.gen_range(-0.3..0.3));
+    }
+    // Keep diffuse + spec below 1, away from the min() of the additive colour mode.
+    let s_last = net.spatial.last_mut().unwrap();
+    for c in 1..4 {
+        s_last.b[c] = -1.2;
+    }
+    if !frozen {
+        let v_last = net.vdep.last_mut().unwrap();
+        for c in 0..3 {
+            v_last.b[c] = -1.5;
+        }
+    }
+    net
+}
+
+fn batch(n: usize) -> Batch {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut b = Batch::default();
+    for i in 0..n {
+        b.points.push(Vec3::new(
+            rng.gen_range(-0.9..0.9),
+            rng.gen_range(-0.9..0.9),
+            rng.gen_range(-0.9..0.9),
+        ));
+        let d = Vec3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), 0.5);
+        b.dirs.push(d.normalize());
+        b.density.push(match i % 3 {
+            0 => DensityTarget::Exact(rng.gen_range(-1.0..1.0)),
+            // Far out of reach, so the one-sided terms are active.
+            1 => DensityTarget::AtLeast(5.0),
+            _ => DensityTarget::AtMost(-5.0),
+        });
+        b.colour.push([0.2, 0.5, 0.8]);
+        b.colour_weight.push(if i % 4 == 3 { 0.0 } else { 1.0 });
+    }
+    b
+}
+
+const W: LossWeights = LossWeights {
+    density: 0.3,
+    colour: 1.0,
+};
+
+fn loss(net: &Network, b: &Batch) -> f64 {
+    CpuKernels::new(net).forward_backward(net, b, &W).loss
+}
+
+/// Central difference of the loss in one parameter, set through `at`.
+fn fd(net: &Network, b: &Batch, at: &dyn Fn(&mut Network) -> &mut f32) -> f64 {
+    fd_eps(net, b, at, 1e-3)
+}
+
+fn fd_eps(net: &Network, b: &Batch, at: &dyn Fn(&mut Network) -> &mut f32, eps: f32) -> f64 {
+    let mut n = net.clone();
+    let x = *at(&mut n);
+    *at(&mut n) = x + eps;
+    let up = loss(&n, b);
+    *at(&mut n) = x - eps;
+    let down = loss(&n, b);
+    (up - down) / (2.0 * eps as f64)
+}
+
+/// f32 forward passes with eps = 1e-3: about 1e-4 of noise on a difference quotient.
+fn close(analytic: f32, numeric: f64) -> bool {
+    (analytic as f64 - numeric).abs() <= 3e-4 + 2e-2 * numeric.abs()
+}
+
+/// A ReLU or a one-sided loss term within eps of its kink spoils one difference quotient;
+/// then a five times smaller step (noisier: 1e-3 absolute) decides.
+fn agrees(analytic: f32, numeric: f64, smaller: &dyn Fn() -> f64) -> bool {
+    close(analytic, numeric) || (analytic as f64 - smaller()).abs() <= 1e-3 + 2e-2 * numeric.abs()
+}
+
+fn layer_mut(n: &mut Network, li: usize, n_spatial: usize) -> &mut nerf_asset_fit::net::Dense {
+    if li < n_spatial {
+        &mut n.spatial[li]
+    } else {
+        &mut n.vdep[li - n_spatial]
+    }
+}
+
+fn check_network(frozen: bool) {
+    let net = tiny(frozen);
+    let b = batch(24);
+    let mut k = CpuKernels::new(&net);
+    k.forward_backward(&net, &b, &W);
+    let g = k.mlp_grad().to_vec();
+    let mut off = 0;
+    let n_spatial = net.spatial.len();
+    for li in 0..net.spatial.len() + net.vdep.len() {
+        let (nw, nb) = {
+            let mut c = net.clone();
+            let l = layer_mut(&mut c, li, n_spatial);
+            (l.w.len(), l.b.len())
+        };
+        let mut nonzero = 0;
+        for j in 0..nw + nb {
+            let num = fd(&net, &b, &|n: &mut Network| {
+                let l = layer_mut(n, li, n_spatial);
+                if j < nw {
+                    &mut l.w[j]
+                } else {
+                    &mut l.b[j - nw]
+                }
+            });
+            let ana = g[off + j];
+            assert!(
+                agrees(ana, num, &|| fd_eps(
+                    &net,
+                    &b,
+                    &|n: &mut Network| {
+                        let l = layer_mut(n, li, n_spatial);
+                        if j < nw {
+                            &mut l.w[j]
+                        } else {
+                            &mut l.b[j - nw]
+                        }
+                    },
+                    2e-4
+                )),
+                "layer {li} param {j}: analytic {ana} vs numeric {num}"
+            );
+            nonzero += (ana != 0.0) as usize;
+        }
+        if !(frozen && li >= n_spatial) {
+            assert!(
+                nonzero > (nw + nb) / 4,
+                "layer {li}: only {nonzero} nonzero"
+            );
+        }
+        off += nw + nb;
+    }
+    // The encoding: every table value, touched or not.
+    let tg = k.table_grad().to_vec();
+    let mut touched = 0;
+    for j in 0..net.table.len() {
+        let num = fd(&net, &b, &|n: &mut Network| &mut n.table[j]);
+        assert!(
+            agrees(tg[j], num, &|| fd_eps(
+                &net,
+                &b,
+                &|n: &mut Network| &mut n.table[j],
+                2e-4
+            )),
+            "table value {j}: analytic {} vs numeric {num}",
+            tg[j]
+        );
+        touched += (tg[j] != 0.0) as usize;
+    }
+    assert!(touched > 40, "only {touched} table values have gradient");
+}
+
+#[test]
+fn gradients_match_finite_differences_lit() {
+    check_network(false);
+}
+
+#[test]
+fn gradients_match_finite_differences_unlit_frozen_vdep() {
+    check_network(true);
+}
+
+#[test]
+fn lazy_adam_moves_only_touched_rows_and_frozen_vdep_stays() {
+    let mut net = tiny(true);
+    let before = net.clone();
+    let b = batch(3);
+    let mut k = CpuKernels::new(&net);
+    k.forward_backward(&net, &b, &W);
+    let tg = k.table_grad().to_vec();
+    k.adam_step(&mut net, &Default::default(), 1e-2);
+    let f = net.shape.features;
+    for r in 0..net.table.len() / f {
+        let touched = tg[r * f..(r + 1) * f].iter().any(|&g| g != 0.0);
+        let moved = net.table[r * f..(r + 1) * f] != before.table[r * f..(r + 1) * f];
+        if !touched {
+            assert!(!moved, "row {r} moved without gradient");
+        }
+    }
+    assert_ne!(net.table, before.table);
+    assert_eq!(net.vdep, before.vdep, "the frozen vdep MLP must not move");
+    assert_ne!(net.spatial, before.spatial);
+    assert!(
+        k.table_grad().iter().all(|&g| g == 0.0),
+        "gradients cleared"
+    );
+}
+
+#[test]
+fn a_step_is_the_same_bits_on_one_or_two_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut net = tiny(false);
+            let b = batch(1000);
+            let mut k = CpuKernels::new(&net);
+            let mut losses = Vec::new();
+            for _ in 0..3 {
+                losses.push(k.forward_backward(&net, &b, &W).loss);
+                k.adam_step(&mut net, &Default::default(), 1e-2);
+            }
+            (net, losses)
+        })
+    };
+    let (a, la) = run(1);
+    let (b, lb) = run(2);
+    assert_eq!(la, lb);
+    assert!(a == b, "parameters differ between 1 and 2 threads");
+    assert!(la[2] < la[0], "three steps lower the loss: {la:?}");
+}
