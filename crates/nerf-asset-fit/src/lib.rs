@@ -22,3 +22,9 @@ pub use net::{NetShape, Network, Preset};
 pub mod analytic;
 pub mod distill;
 pub mod export;
+pub mod mesh;
+pub mod mesh_oracle;
+pub mod procedural;
+
+pub use mesh::{Mesh, MeshError};
+pub use mesh_oracle::{Appearance, LightRig, MeshOracle};
