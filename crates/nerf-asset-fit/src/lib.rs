@@ -21,10 +21,16 @@ pub use kernels::{
 pub use net::{NetShape, Network, Preset};
 pub mod analytic;
 pub mod distill;
+pub mod eval;
 pub mod export;
 pub mod mesh;
 pub mod mesh_oracle;
+pub mod metrics;
+pub mod poses;
 pub mod procedural;
+pub mod reference;
 
 pub use mesh::{Mesh, MeshError};
 pub use mesh_oracle::{Appearance, LightRig, MeshOracle};
+pub use poses::{Dataset, PoseFrame, PosesError};
+pub use reference::{render_reference, ReferenceOptions};
