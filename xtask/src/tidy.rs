@@ -7,6 +7,9 @@
 //! ```text
 //! format <- core <- {cpu, wgpu} <- facade (nerf-asset) <- {tools, web, view} <- fit <- {cli, py}
 //! ```
+//!
+//! Below every layer sit base crates (the publish API): any crate may name them, and they
+//! name no workspace crate.
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::fmt;
@@ -54,6 +57,9 @@ pub struct Manifest {
 /// Where a crate sits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Role {
+    /// Below every layer: names no workspace crate (not even the testkit), and any crate
+    /// may name it (the one publish API, used from the format's writer up).
+    Base,
     /// A library or front end at this height: it may name only workspace crates strictly
     /// lower, so crates of one height (cpu and wgpu) never name each other.
     Layer(u8),
@@ -93,6 +99,14 @@ const NO_GPU_WHY: &str = "format and core know nothing of backends and the CPU b
 /// The layering table. A workspace crate without a row fails the check, so that adding a
 /// crate means deciding its place here.
 const RULES: &[Rule] = &[
+    // The one publish API (atomic, no-clobber writes): below the format, whose writer uses it.
+    Rule {
+        krate: "nerf-asset-publish",
+        role: Role::Base,
+        forbidden: &["wgpu", "anyhow"],
+        allowed: &[],
+        why: NO_GPU_WHY,
+    },
     // The container and schema: the bottom, knows nothing of inference or backends.
     Rule {
         krate: "nerf-asset-format",
@@ -262,6 +276,7 @@ fn rule(name: &str) -> Option<&'static Rule> {
 
 fn height_name(role: Role) -> String {
     match role {
+        Role::Base => "base".to_string(),
         Role::Layer(h) => format!("height {h}"),
         Role::DevOnly => "dev-only".to_string(),
         Role::Testkit => "testkit".to_string(),
@@ -273,6 +288,7 @@ fn height_name(role: Role) -> String {
 fn layer_edge(from: &str, from_height: u8, to: &str) -> Option<String> {
     let target = rule(to)?;
     match target.role {
+        Role::Base => None,
         Role::Layer(h) if h < from_height => None,
         Role::Layer(h) if h == from_height => Some(format!(
             "{from} and {to} are both at height {h} of the layering, and crates of one height \
@@ -308,6 +324,23 @@ pub fn check(manifests: &[Manifest]) -> Vec<Violation> {
             });
             continue;
         };
+        if r.role == Role::Base {
+            for d in &m.deps {
+                if r.forbidden.contains(&d.name.as_str()) || by_name.contains_key(d.name.as_str()) {
+                    out.push(Violation {
+                        krate: m.name.clone(),
+                        dep: Some((d.name.clone(), d.kind)),
+                        rule: format!(
+                            "{} sits below every layer and names no workspace crate, wgpu or \
+                             anyhow (every crate may name it, so anything it named would be \
+                             reachable from everywhere)",
+                            m.name
+                        ),
+                    });
+                }
+            }
+            continue;
+        }
         let Role::Layer(height) = r.role else {
             // Dev-only crates and the testkit may name anything.
             continue;
@@ -573,7 +606,18 @@ mod tests {
     /// The layering as ARCHITECTURE.md wants it, every crate in use.
     fn clean() -> Vec<Manifest> {
         vec![
-            m("nerf-asset-format", &[("gltf", Normal), ("proptest", Dev)]),
+            m(
+                "nerf-asset-publish",
+                &[("tempfile", Normal), ("thiserror", Normal)],
+            ),
+            m(
+                "nerf-asset-format",
+                &[
+                    ("gltf", Normal),
+                    ("proptest", Dev),
+                    ("nerf-asset-publish", Normal),
+                ],
+            ),
             m("nerf-asset-core", &[("nerf-asset-format", Normal)]),
             m(
                 "nerf-asset-cpu",
@@ -672,6 +716,30 @@ mod tests {
         assert_eq!(v[0].krate, krate);
         assert_eq!(v[0].dep, Some((dep.to_string(), kind)), "{v:#?}");
         v[0].rule.clone()
+    }
+
+    // Rule: the base crate names no workspace crate, and every crate may name it.
+    #[test]
+    fn the_base_crate_is_below_everything() {
+        for dep in ["nerf-asset-format", "nerf-asset-testkit", "anyhow", "wgpu"] {
+            for kind in [Normal, Dev] {
+                let rule = only(
+                    &add("nerf-asset-publish", dep, kind),
+                    "nerf-asset-publish",
+                    dep,
+                    kind,
+                );
+                assert!(rule.contains("below every layer"), "{rule}");
+            }
+        }
+        for krate in [
+            "nerf-asset-core",
+            "nerf-asset-cli",
+            "nerf-asset-testkit",
+            "xtask",
+        ] {
+            assert_eq!(check(&add(krate, "nerf-asset-publish", Normal)), vec![]);
+        }
     }
 
     #[test]
