@@ -239,8 +239,9 @@ fn unit_dir(rng: &mut ChaCha8Rng) -> Vec3 {
     Vec3::new(r * a.cos(), r * a.sin(), z)
 }
 
-/// `n` fresh samples, generated in fixed chunks with one RNG stream each (deterministic).
-fn generate<O: SurfaceOracle + ?Sized>(
+/// `n` fresh samples, generated in fixed chunks with one RNG stream each (deterministic for
+/// `seed` and `round`).
+pub fn generate_batch<O: SurfaceOracle + ?Sized>(
     oracle: &O,
     frame: &Frame,
     n: usize,
@@ -306,7 +307,7 @@ impl Pool {
         seed: u64,
         round: u64,
     ) {
-        let fresh = generate(oracle, frame, n, seed, round);
+        let fresh = generate_batch(oracle, frame, n, seed, round);
         let len = self.data.len();
         for i in 0..n {
             let j = (self.cursor + i) % len;
@@ -383,7 +384,7 @@ fn train_here<O: SurfaceOracle + ?Sized>(
     let start = Instant::now();
     let pool_len = opt.batch * 16;
     let mut pool = Pool {
-        data: generate(oracle, &frame, pool_len, opt.seed, 0),
+        data: generate_batch(oracle, &frame, pool_len, opt.seed, 0),
         cursor: 0,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(opt.seed ^ 0x05ee_df17);

@@ -198,8 +198,36 @@ impl CpuKernels {
     }
 }
 
+/// `y = act(x W + b)`, accumulated from the bias in input order (SEMANTICS.md section 5).
 #[inline]
 fn layer_fwd(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
+    // Widths known at compile time keep the accumulators in registers.
+    macro_rules! fixed {
+        ($($n:literal)*) => {
+            match l.n_out {
+                $($n => fwd_fixed::<$n>(l, x, y, relu),)*
+                _ => fwd_any(l, x, y, relu),
+            }
+        };
+    }
+    fixed!(4 8 12 16 20 24 28 32 48 64)
+}
+
+#[inline(always)]
+fn fwd_fixed<const N: usize>(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
+    let mut acc: [f32; N] = l.b[..N].try_into().expect("bias of width N");
+    for (wr, &xi) in l.w.chunks_exact(N).zip(&x[..l.n_in]) {
+        for o in 0..N {
+            acc[o] += xi * wr[o];
+        }
+    }
+    if relu {
+        acc.iter_mut().for_each(|v| *v = v.max(0.0));
+    }
+    y[..N].copy_from_slice(&acc);
+}
+
+fn fwd_any(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
     let y = &mut y[..l.n_out];
     y.copy_from_slice(&l.b);
     for (i, &xi) in x[..l.n_in].iter().enumerate() {
@@ -213,10 +241,45 @@ fn layer_fwd(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
     }
 }
 
-/// Backward of `y = x W + b` given `dy`: accumulates `gw`, `gb`, writes `dx[..n]` for the
-/// first `n` inputs (`n = dx.len()`).
+/// Backward of `y = x W + b` given `dy`: accumulates the layer's gradient `g` (weights then
+/// bias), writes `dx[..n]` for the first `n` inputs (`n = dx.len()`).
 #[inline]
 fn layer_bwd(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx: &mut [f32]) {
+    macro_rules! fixed {
+        ($($n:literal)*) => {
+            match l.n_out {
+                $($n => bwd_fixed::<$n>(l, x, dy, g, dx),)*
+                _ => bwd_any(l, x, dy, g, dx),
+            }
+        };
+    }
+    fixed!(4 8 12 16 20 24 28 32 48 64)
+}
+
+#[inline(always)]
+fn bwd_fixed<const N: usize>(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx: &mut [f32]) {
+    let dy: [f32; N] = dy[..N].try_into().expect("dy of width N");
+    let (gw, gb) = g.split_at_mut(l.n_in * N);
+    for o in 0..N {
+        gb[o] += dy[o];
+    }
+    for (gr, &xi) in gw.chunks_exact_mut(N).zip(&x[..l.n_in]) {
+        if xi != 0.0 {
+            for o in 0..N {
+                gr[o] += xi * dy[o];
+            }
+        }
+    }
+    for (dxi, wr) in dx.iter_mut().zip(l.w.chunks_exact(N)) {
+        let mut acc = 0.0;
+        for o in 0..N {
+            acc += wr[o] * dy[o];
+        }
+        *dxi = acc;
+    }
+}
+
+fn bwd_any(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx: &mut [f32]) {
     let dy = &dy[..l.n_out];
     let (gw, gb) = g.split_at_mut(l.n_in * l.n_out);
     for (b, &d) in gb.iter_mut().zip(dy) {

@@ -11,7 +11,7 @@ use glam::Vec3;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use nerf_asset_core::reference::{corner_weight, hash_vertex, level_coords, warp};
+use nerf_asset_core::reference::{level_coords, warp, HASH_PRIMES};
 use nerf_asset_core::{GridMode, Warp};
 
 use crate::error::FitError;
@@ -291,18 +291,33 @@ impl Network {
         warp(Warp::Bound, p, self.warp_bound, Vec3::ZERO, Vec3::ONE)
     }
 
-    /// Rows (absolute, `level * T + row`) and trilinear weights of the 8 corners of `u` at `level`.
+    /// Rows (absolute, `level * T + row`) and trilinear weights of the 8 corners of `u` at
+    /// `level`: the hash and corner weights of SEMANTICS.md section 4 (`uniform_hash`), with
+    /// the per-axis hash terms and weights computed once (the same values as
+    /// `reference::hash_vertex` and `corner_weight`: tested).
     #[inline]
     pub fn corners(&self, u: Vec3, level: usize) -> ([u32; 8], [f32; 8]) {
-        let t = self.shape.table_size as u32;
+        let mask = self.shape.table_size as u32 - 1;
         let (c, w) = level_coords(GridMode::UniformHash, u, self.shape.res[level]);
-        let base = level as u32 * t;
+        let base = level as u32 * self.shape.table_size as u32;
+        let hx = [c.x, c.x.wrapping_add(1)];
+        let hy = [
+            c.y.wrapping_mul(HASH_PRIMES[1]),
+            c.y.wrapping_add(1).wrapping_mul(HASH_PRIMES[1]),
+        ];
+        let hz = [
+            c.z.wrapping_mul(HASH_PRIMES[2]),
+            c.z.wrapping_add(1).wrapping_mul(HASH_PRIMES[2]),
+        ];
+        let wx = [1.0 - w.x, w.x];
+        let wy = [1.0 - w.y, w.y];
+        let wz = [1.0 - w.z, w.z];
         let mut rows = [0u32; 8];
         let mut ws = [0f32; 8];
         for b in 0..8 {
-            let v = c + glam::UVec3::new((b & 1) as u32, (b >> 1 & 1) as u32, (b >> 2 & 1) as u32);
-            rows[b] = base + hash_vertex(v, t);
-            ws[b] = corner_weight(w, b);
+            let (i, j, k) = (b & 1, b >> 1 & 1, b >> 2 & 1);
+            rows[b] = base + ((hx[i] ^ hy[j] ^ hz[k]) & mask);
+            ws[b] = wx[i] * wy[j] * wz[k];
         }
         (rows, ws)
     }
@@ -356,6 +371,25 @@ mod tests {
         bad = NetShape::small();
         bad.table_size = 1000;
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn corners_are_the_reference_hash_and_weights() {
+        use nerf_asset_core::reference::{corner_vertex, corner_weight, hash_vertex};
+        let n = Network::new(NetShape::small(), 1.0, false, 3).unwrap();
+        for i in 0..200 {
+            let t = i as f32 / 200.0;
+            let u = n.unit(Vec3::new((t * 31.0).sin(), (t * 17.0).cos(), 2.0 * t - 1.0));
+            for l in 0..n.shape.levels {
+                let (rows, ws) = n.corners(u, l);
+                let (c, w) = level_coords(GridMode::UniformHash, u, n.shape.res[l]);
+                for b in 0..8 {
+                    let want = hash_vertex(corner_vertex(c, b), n.shape.table_size as u32);
+                    assert_eq!(rows[b], (l * n.shape.table_size) as u32 + want);
+                    assert_eq!(ws[b].to_bits(), corner_weight(w, b).to_bits());
+                }
+            }
+        }
     }
 
     #[test]

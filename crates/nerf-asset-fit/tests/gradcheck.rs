@@ -9,14 +9,19 @@ use rand_chacha::ChaCha8Rng;
 use nerf_asset_fit::kernels::{Batch, CpuKernels, DensityTarget, LossWeights, TrainKernels};
 use nerf_asset_fit::net::{NetShape, Network};
 
-/// A tiny network: 2 levels of 64 rows x 2 features, 8 -> 8 spatial, 16 -> 8 -> 4 vdep.
+/// A tiny network: 2 levels of 64 rows x 2 features, 4 -> hidden -> 8 spatial, 16 -> 8 -> 4
+/// vdep (hidden 8 takes the kernels' fixed-width path, 36 the any-width one).
 fn tiny(frozen: bool) -> Network {
+    tiny_with(frozen, 8)
+}
+
+fn tiny_with(frozen: bool, hidden: usize) -> Network {
     let shape = NetShape {
         levels: 2,
         table_size: 64,
         features: 2,
         res: vec![3, 5],
-        spatial_widths: vec![8, 8],
+        spatial_widths: vec![hidden, 8],
         vdep_widths: vec![8, 4],
         viewdir_pos_freq: 2,
     };
@@ -99,10 +104,14 @@ fn close(analytic: f32, numeric: f64) -> bool {
     (analytic as f64 - numeric).abs() <= 3e-4 + 2e-2 * numeric.abs()
 }
 
-/// A ReLU or a one-sided loss term within eps of its kink spoils one difference quotient;
-/// then a five times smaller step (noisier: 1e-3 absolute) decides.
-fn agrees(analytic: f32, numeric: f64, smaller: &dyn Fn() -> f64) -> bool {
-    close(analytic, numeric) || (analytic as f64 - smaller()).abs() <= 1e-3 + 2e-2 * numeric.abs()
+/// A ReLU or a one-sided loss term within eps of its kink spoils a difference quotient;
+/// then smaller steps (noisier: 1e-3 absolute) decide.
+fn agrees(analytic: f32, numeric: f64, smaller: &dyn Fn(f32) -> f64) -> bool {
+    close(analytic, numeric)
+        || [3e-4, 1e-4, 3e-5].into_iter().any(|eps| {
+            let v = smaller(eps);
+            (analytic as f64 - v).abs() <= 1e-3 + 2e-2 * v.abs()
+        })
 }
 
 fn layer_mut(n: &mut Network, li: usize, n_spatial: usize) -> &mut nerf_asset_fit::net::Dense {
@@ -113,8 +122,8 @@ fn layer_mut(n: &mut Network, li: usize, n_spatial: usize) -> &mut nerf_asset_fi
     }
 }
 
-fn check_network(frozen: bool) {
-    let net = tiny(frozen);
+fn check_network(frozen: bool, hidden: usize) {
+    let net = tiny_with(frozen, hidden);
     let b = batch(24);
     let mut k = CpuKernels::new(&net);
     k.forward_backward(&net, &b, &W);
@@ -139,7 +148,7 @@ fn check_network(frozen: bool) {
             });
             let ana = g[off + j];
             assert!(
-                agrees(ana, num, &|| fd_eps(
+                agrees(ana, num, &|eps| fd_eps(
                     &net,
                     &b,
                     &|n: &mut Network| {
@@ -150,7 +159,7 @@ fn check_network(frozen: bool) {
                             &mut l.b[j - nw]
                         }
                     },
-                    2e-4
+                    eps
                 )),
                 "layer {li} param {j}: analytic {ana} vs numeric {num}"
             );
@@ -170,11 +179,11 @@ fn check_network(frozen: bool) {
     for j in 0..net.table.len() {
         let num = fd(&net, &b, &|n: &mut Network| &mut n.table[j]);
         assert!(
-            agrees(tg[j], num, &|| fd_eps(
+            agrees(tg[j], num, &|eps| fd_eps(
                 &net,
                 &b,
                 &|n: &mut Network| &mut n.table[j],
-                2e-4
+                eps
             )),
             "table value {j}: analytic {} vs numeric {num}",
             tg[j]
@@ -186,12 +195,13 @@ fn check_network(frozen: bool) {
 
 #[test]
 fn gradients_match_finite_differences_lit() {
-    check_network(false);
+    check_network(false, 8);
+    check_network(false, 36);
 }
 
 #[test]
 fn gradients_match_finite_differences_unlit_frozen_vdep() {
-    check_network(true);
+    check_network(true, 8);
 }
 
 #[test]
