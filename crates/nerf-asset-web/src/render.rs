@@ -1,15 +1,15 @@
-//! Frames rendered by the engine (CPU backend): `/render` for browsers without WebGPU, and
-//! the index thumbnails, cached on disk outside the served tree.
+//! Frames rendered by the engine (CPU backend) on the render worker: `/render` for browsers
+//! without WebGPU, and the index thumbnails (stored in the cache).
 
-use std::collections::hash_map::DefaultHasher;
 use std::collections::HashMap;
-use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 use nerf_asset::{
-    encode_png, Asset, BitDepth, CameraRequest, Control, Engine, FloatImage, FrameRequest, Scene,
+    encode_png, Asset, BitDepth, CameraRequest, CancelToken, Control, Engine, FloatImage,
+    FrameRequest, Scene,
 };
+
+use crate::queue::{RenderError, Work};
 
 /// Prepared scenes kept (a directory of many assets reuses the few being looked at).
 const MAX_SCENES: usize = 4;
@@ -21,51 +21,77 @@ struct Prepared {
     stamp: Stamp,
 }
 
-/// A file's identity for caching: its path, length and modification time.
-#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+/// A file's identity for caching: its length and modification time.
+#[derive(Debug, Clone, PartialEq, Eq)]
 struct Stamp {
-    path: PathBuf,
     len: u64,
     modified: Option<std::time::SystemTime>,
 }
 
-fn stamp(path: &Path) -> Result<Stamp, String> {
-    let m = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
+fn stamp(path: &Path, shown: &str) -> Result<Stamp, RenderError> {
+    let m = std::fs::metadata(path).map_err(|e| RenderError::BadAsset(format!("{shown}: {e}")))?;
     Ok(Stamp {
-        path: path.to_path_buf(),
         len: m.len(),
         modified: m.modified().ok(),
     })
 }
 
-/// The engine's scenes, one render at a time (the CPU backend uses every core already).
+/// The engine's scenes; owned by the render worker, which renders one job at a time.
 #[derive(Default)]
 pub struct Renderer {
-    scenes: Mutex<HashMap<PathBuf, Prepared>>,
+    scenes: HashMap<PathBuf, Prepared>,
 }
 
 impl Renderer {
-    /// Renders `request` of the asset at `path` to PNG bytes (8-bit RGB).
-    /// `Err` is a message for the client: the file (name relative to PATH) and the field.
-    pub fn frame(
-        &self,
+    /// Runs one job's work, stopping when `token` is cancelled.
+    pub fn run(&mut self, work: &Work, token: &CancelToken) -> Result<Vec<u8>, RenderError> {
+        match work {
+            Work::Frame {
+                path,
+                shown,
+                request,
+            } => self.frame(path, shown, request, token),
+            Work::Thumbnail { path, shown, cache } => {
+                let request = FrameRequest {
+                    camera: CameraRequest {
+                        width: crate::THUMB_SIDE,
+                        height: crate::THUMB_SIDE,
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                };
+                let png = self.frame(path, shown, &request, token)?;
+                if let Some(c) = cache {
+                    // The cache is an optimisation: failing to write it is not the client's error.
+                    let _ = crate::cache::store(c, &png);
+                }
+                Ok(png)
+            }
+        }
+    }
+
+    /// Renders `request` of the asset at `path` to PNG bytes (8-bit RGB). Messages name the
+    /// file as the client did (`shown`), never where PATH is on this machine.
+    fn frame(
+        &mut self,
         path: &Path,
         shown: &str,
         request: &FrameRequest,
-    ) -> Result<Vec<u8>, String> {
-        let mut scenes = self.scenes.lock().unwrap_or_else(|p| p.into_inner());
-        let s = stamp(path)?;
-        let stale = scenes.get(path).is_none_or(|p| p.stamp != s);
+        token: &CancelToken,
+    ) -> Result<Vec<u8>, RenderError> {
+        let s = stamp(path, shown)?;
+        let stale = self.scenes.get(path).is_none_or(|p| p.stamp != s);
         if stale {
-            if scenes.len() >= MAX_SCENES {
-                scenes.clear();
+            if self.scenes.len() >= MAX_SCENES {
+                self.scenes.clear();
             }
-            let file = nerf_asset::open(path).map_err(|e| relative(&e.to_string(), path, shown))?;
+            let file = nerf_asset::open(path)
+                .map_err(|e| RenderError::BadAsset(relative(&e.to_string(), path, shown)))?;
             let asset = file.asset().clone();
             let scene = Engine::cpu()
                 .prepare(&asset, &Default::default())
-                .map_err(|e| format!("{shown}: {e}"))?;
-            scenes.insert(
+                .map_err(|e| RenderError::BadAsset(format!("{shown}: {e}")))?;
+            self.scenes.insert(
                 path.to_path_buf(),
                 Prepared {
                     asset,
@@ -74,12 +100,20 @@ impl Renderer {
                 },
             );
         }
-        let p = scenes.get_mut(path).expect("inserted above");
-        let frame = request.resolve(&p.asset).map_err(|e| e.to_string())?;
+        let p = self.scenes.get_mut(path).expect("inserted above");
+        let frame = request
+            .resolve(&p.asset)
+            .map_err(|e| RenderError::BadRequest(e.to_string()))?;
         let image = p
             .scene
-            .render(&frame.camera, &frame.options, &Control::NONE)
-            .map_err(|e| format!("{shown}: {e}"))?;
+            .render(&frame.camera, &frame.options, &Control::new().cancel(token))
+            .map_err(|e| {
+                if e.is_cancelled() {
+                    RenderError::Stopped
+                } else {
+                    RenderError::Internal(format!("{shown}: {e}"))
+                }
+            })?;
         let rgb: Vec<f32> = image
             .rgba
             .chunks_exact(4)
@@ -94,36 +128,7 @@ impl Renderer {
             },
             BitDepth::Eight,
         )
-        .map_err(|e| e.to_string())
-    }
-
-    /// The thumbnail of the asset at `path` (default camera), from the cache when the file
-    /// has not changed since it was rendered.
-    pub fn thumbnail(&self, path: &Path, shown: &str, cache_dir: &Path) -> Result<Vec<u8>, String> {
-        let s = stamp(path)?;
-        let mut h = DefaultHasher::new();
-        (s, crate::THUMB_SIDE, env!("CARGO_PKG_VERSION")).hash(&mut h);
-        let cached = cache_dir.join(format!("{:016x}.png", h.finish()));
-        if let Ok(bytes) = std::fs::read(&cached) {
-            return Ok(bytes);
-        }
-        let request = FrameRequest {
-            camera: CameraRequest {
-                width: crate::THUMB_SIDE,
-                height: crate::THUMB_SIDE,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
-        let png = self.frame(path, shown, &request)?;
-        // The cache is an optimisation: failing to write it is not an error for the client.
-        if std::fs::create_dir_all(cache_dir).is_ok() {
-            let tmp = cached.with_extension(format!("tmp{}", std::process::id()));
-            if std::fs::write(&tmp, &png).is_ok() && std::fs::rename(&tmp, &cached).is_err() {
-                let _ = std::fs::remove_file(&tmp);
-            }
-        }
-        Ok(png)
+        .map_err(|e| RenderError::Internal(e.to_string()))
     }
 }
 

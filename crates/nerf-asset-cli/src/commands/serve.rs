@@ -1,5 +1,6 @@
 //! `nerf-asset serve PATH`: the asset (or a directory of assets) and the WebGPU viewer page
-//! over HTTP, on 127.0.0.1 unless --host says otherwise.
+//! over HTTP, on 127.0.0.1 unless --host says otherwise. What is served and refused is the
+//! web crate's (`nerf_asset_web`); this file parses flags and prints.
 
 use std::path::PathBuf;
 
@@ -15,24 +16,46 @@ pub struct Args {
     /// Port to listen on (0: any free port).
     #[arg(long, default_value_t = 8080)]
     pub port: u16,
-    /// Address to bind; anything but 127.0.0.1 / ::1 makes the files reachable from other machines.
+    /// Address to bind; anything but a loopback address makes the assets reachable from
+    /// other machines (a warning says so).
     #[arg(long, default_value = "127.0.0.1")]
     pub host: String,
+    /// Also answer requests whose Host header is NAME (with the port) or NAME:PORT; by
+    /// default only the bound address, localhost, 127.0.0.1 and [::1] (against DNS rebinding).
+    #[arg(long, value_name = "NAME")]
+    pub allow_host: Vec<String>,
+    /// Allow cross-origin use (the API, files, renders) from this one origin, e.g.
+    /// http://localhost:5173; other origins are refused.
+    #[arg(long, value_name = "ORIGIN")]
+    pub cors: Option<String>,
     /// Open the page in the browser ($BROWSER when set, else the desktop's default).
     #[arg(long)]
     pub open: bool,
-    /// Where index thumbnails are cached (default: nerf-asset-thumbs in the system temp dir;
-    /// never inside PATH).
+    /// Where index thumbnails are cached (default: the per-user cache directory's
+    /// nerf-asset/thumbs, e.g. ~/.cache/nerf-asset/thumbs; created readable by you only).
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
+    /// Renders waiting at most; more are answered 503 with Retry-After.
+    #[arg(long, value_name = "N", default_value_t = nerf_asset_web::DEFAULT_RENDER_QUEUE)]
+    pub render_queue: usize,
+    /// Seconds one render may take, waiting included; past it the answer is 503.
+    #[arg(long, value_name = "SECONDS", default_value_t = nerf_asset_web::DEFAULT_RENDER_DEADLINE.as_secs())]
+    pub render_timeout: u64,
 }
 
 pub fn run(args: &Args) -> Result<Status> {
     let mut config = Config::new(&args.path);
     config.port = args.port;
     config.host = args.host.clone();
+    config.allow_hosts = args.allow_host.clone();
+    config.cors = args.cors.clone();
+    config.render_queue = args.render_queue.max(1);
+    config.render_deadline = std::time::Duration::from_secs(args.render_timeout.max(1));
     if let Some(c) = &args.cache_dir {
-        config.cache_dir = c.clone();
+        config.cache_dir = Some(c.clone());
+    }
+    if let Some(w) = nerf_asset_web::exposure_warning(&args.host) {
+        eprintln!("{w}");
     }
     let server = Server::start(&config)?;
     let page = server.start_page();
