@@ -1,8 +1,8 @@
 //! The thumbnail cache: a per-user directory (the platform cache dir, e.g.
 //! `$XDG_CACHE_HOME/nerf-asset/thumbs`, created 0700), names that hash the asset's canonical
 //! path, size and modification time (a changed asset gets a new thumbnail), reads that take
-//! regular files only, and writes through a temporary file renamed into place, so a planted
-//! symlink is replaced, never followed.
+//! regular files only, and writes through the workspace's publish API (a unique temporary
+//! file renamed into place), so a planted symlink is replaced, never followed.
 
 use std::collections::hash_map::DefaultHasher;
 use std::hash::{Hash, Hasher};
@@ -44,25 +44,10 @@ pub fn read(file: &Path) -> Option<Vec<u8>> {
 pub fn store(file: &Path, bytes: &[u8]) -> Result<(), String> {
     let dir = file.parent().ok_or("cache file without a directory")?;
     create_private_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    publish_bytes(file, bytes)
-}
-
-/// A unique temporary file in the same directory (created exclusively, so nothing planted
-/// there is opened), synced, then renamed over `file` (a rename replaces a symlink itself).
-// This is what the workspace's publish API does with `Overwrite::Force`; it moves there
-// when that crate is on main.
-fn publish_bytes(file: &Path, bytes: &[u8]) -> Result<(), String> {
-    use std::io::Write;
-    let shown = |e: std::io::Error| format!("{}: {e}", file.display());
-    let dir = file.parent().ok_or("cache file without a directory")?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".thumb-")
-        .tempfile_in(dir)
-        .map_err(shown)?;
-    tmp.write_all(bytes).map_err(shown)?;
-    tmp.as_file().sync_all().map_err(shown)?;
-    tmp.persist(file).map_err(|e| shown(e.error))?;
-    Ok(())
+    // Force: the name is this cache's own; a rename replaces whatever is there (a planted
+    // symlink included) without following it.
+    nerf_asset_publish::publish_bytes(file, bytes, nerf_asset_publish::Overwrite::Force)
+        .map_err(|e| e.to_string())
 }
 
 /// Creates `dir` (and missing parents) readable by this user only, and refuses one that

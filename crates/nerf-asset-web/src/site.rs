@@ -224,7 +224,13 @@ impl Site {
             let Ok(canon) = self.root.join(&child).canonicalize() else {
                 continue;
             };
-            if !canon.starts_with(&self.root) {
+            // Left out, as `resolve` refuses them: links out of the root or into a dot-directory.
+            let inside = canon
+                .strip_prefix(&self.root)
+                .ok()
+                .and_then(|p| p.to_str())
+                .map(|p| p.replace('\\', "/"));
+            if inside.is_none_or(|p| check_name(&p).is_err()) {
                 continue;
             }
             if canon.is_dir() {

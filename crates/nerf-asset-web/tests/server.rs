@@ -316,6 +316,8 @@ fn only_assets_and_the_resources_they_reference_are_served() {
     let root = dir.path().join("root");
     asset_tree(&root);
     std::fs::write(dir.path().join("outside.bin"), b"outside secret").unwrap();
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(root.join(".hidden/b.gltf"), root.join("link.gltf")).unwrap();
     let server = start(&root, &dir.path().join("cache"));
     let addr = server.addr();
     for (target, expected) in [
@@ -346,6 +348,7 @@ fn only_assets_and_the_resources_they_reference_are_served() {
         "/files/notes.txt",
         "/files/scene/data/unreferenced.bin",
         "/files/.hidden/b.gltf",
+        "/files/link.gltf",
         "/files/scene/.git/config",
         "/files/scene/%2e%2e/.git/config",
         "/files/outside.bin",
