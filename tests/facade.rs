@@ -34,9 +34,9 @@ fn falling_back(test: &str) -> Option<(Engine, Arc<Mutex<Vec<String>>>)> {
 
 /// A wgpu device of this test's own: the fault injection destroys it for good, so it must
 /// not be the shared one.
-fn own_device(test: &str) -> Option<nerf_asset::wgpu::Wgpu> {
+fn own_device(test: &str) -> Option<nerf_asset_wgpu::Wgpu> {
     nerf_asset_tests::gpu::wgpu_for(test)?;
-    Some(nerf_asset::wgpu::Wgpu::new().expect("a second device on the test adapter"))
+    Some(nerf_asset_wgpu::Wgpu::new().expect("a second device on the test adapter"))
 }
 
 fn lose_device(engine: &Engine, after_ops: u64) {
@@ -173,7 +173,7 @@ fn a_model_cannot_cross_backends() {
     };
     let asset = assets::build(&assets::Spec::default());
     let m = nerf_asset::Model::new(&asset, &Default::default()).unwrap();
-    let cpu = AnyBackend::Cpu(nerf_asset::cpu::Cpu::new());
+    let cpu = AnyBackend::Cpu(nerf_asset_cpu::Cpu::new());
     let gpu = AnyBackend::Wgpu(w);
     let gm = gpu.prepare(&m).unwrap();
     assert!(cpu.spatial(&gm, &[Vec3::ZERO]).is_err());

@@ -9,7 +9,8 @@
 //! - `python`: the Python stage of `test` alone (venv under target/py, wheel, pytest, Ray);
 //! - `web [--check]`: `web/gen/`, the browser page's WGSL, layouts and codes from the Rust crates;
 //! - `view-test`: the viewer stage of `test` alone;
-//! - `tidy`: the crate layering of ARCHITECTURE.md, read from every Cargo.toml (also a test);
+//! - `tidy`: the crate layering of ARCHITECTURE.md, read from every Cargo.toml, and no
+//!   backend path named in a front end's sources (both also tests);
 //!
 //! Heavy lifting lives in `nerf-asset-tools` (synthetic assets) and the CLI; the xtask only
 //! drives them.
@@ -22,6 +23,7 @@ mod python;
 mod test;
 mod test_log;
 mod tidy;
+mod tidy_sources;
 mod view_test;
 mod web;
 

@@ -567,6 +567,17 @@ pub fn run(_: &Args) -> Result<ExitCode> {
     }
     let outcome = workspace_outcome(&crate::root())?;
     print!("{outcome}");
+    let sources = crate::tidy_sources::check_tree(&crate::root())?;
+    for v in &sources {
+        println!("  {v}");
+    }
+    if !sources.is_empty() {
+        println!(
+            "tidy: FAILED: {} backend path(s) named in front-end sources",
+            sources.len()
+        );
+        return Ok(ExitCode::from(1));
+    }
     if outcome.ok() {
         println!(
             "tidy: layering ok ({} allowlisted violation(s))",

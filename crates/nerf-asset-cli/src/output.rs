@@ -249,42 +249,9 @@ pub fn require_gltf(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// `frames_%04d.png`-style pattern expanded for frame `i`.
-pub fn numbered(pattern: &Path, i: usize) -> Option<PathBuf> {
-    let s = pattern.to_str()?;
-    let start = s.find('%')?;
-    let rest = &s[start + 1..];
-    let end = rest.find('d')?;
-    let width: usize = if end == 0 {
-        0
-    } else {
-        rest[..end].parse().ok()?
-    };
-    Some(PathBuf::from(format!(
-        "{}{:0width$}{}",
-        &s[..start],
-        i,
-        &rest[end + 1..],
-        width = width
-    )))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn numbered_expands_printf_patterns() {
-        assert_eq!(
-            numbered(Path::new("out/frames_%04d.png"), 7).unwrap(),
-            PathBuf::from("out/frames_0007.png")
-        );
-        assert_eq!(
-            numbered(Path::new("f%d.png"), 12).unwrap(),
-            PathBuf::from("f12.png")
-        );
-        assert!(numbered(Path::new("plain.png"), 1).is_none());
-    }
 
     #[test]
     fn refuses_inputs_and_existing_files() {

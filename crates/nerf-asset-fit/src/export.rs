@@ -8,7 +8,6 @@ use glam::Vec3;
 use half::f16;
 use serde_json::Map;
 
-use nerf_asset::cpu::Cpu;
 use nerf_asset_core::{CancelToken, Conventions, WeightLayout};
 use nerf_asset_format::{defaults, mlp, Asset, Grid, HashGrid, Layer, Optional};
 use nerf_asset_tools::bake::{self, BakeOptions, BakeProgress};
@@ -134,7 +133,7 @@ pub fn export(
         ..BakeOptions::default()
     };
     let (asset, _) = bake::bake(
-        &Cpu::new(),
+        nerf_asset::Engine::cpu().backend(),
         &asset,
         &Conventions::default(),
         &options,

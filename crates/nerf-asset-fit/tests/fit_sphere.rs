@@ -102,9 +102,9 @@ fn a_short_fit_of_a_checkered_ball_validates_and_renders_like_the_ball() {
     assert_eq!(report.steps, 300);
     let v = nerf_asset::format::validate_asset(&asset, 0);
     assert!(!v.has_errors(), "{:?}", v.errors().collect::<Vec<_>>());
-    let cpu = nerf_asset::cpu::Cpu::new();
+    let cpu = Engine::cpu();
     let d = check_density(
-        &cpu,
+        cpu.backend(),
         &asset,
         &Conventions::default(),
         &CheckOptions::default(),

@@ -65,7 +65,7 @@ fn c2w(eye: Vec3) -> serde_json::Value {
 #[test]
 fn reference_and_engine_line_up_at_dataset_poses() {
     let spec = SynthSpec::new(SynthKind::Analytic(AnalyticKind::TwoSpheres), false);
-    let (asset, _) = synthesize(&nerf_asset::cpu::Cpu::new(), &spec, &mut |_| {}).unwrap();
+    let (asset, _) = synthesize(nerf_asset::Engine::cpu().backend(), &spec, &mut |_| {}).unwrap();
     let mut scene = Engine::cpu()
         .prepare(&asset, &Conventions::default())
         .unwrap();

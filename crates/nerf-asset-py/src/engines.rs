@@ -3,8 +3,7 @@
 
 use std::sync::{Arc, Mutex, RwLock};
 
-use nerf_asset::cpu::Cpu;
-use nerf_asset::{AnyBackend, BackendChoice, BackendKind, Engine, Error};
+use nerf_asset::{BackendChoice, BackendKind, Engine, Error};
 
 /// Which engine: the backend choice and, for the CPU, a pool of its own (`threads`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,10 +30,7 @@ pub fn engine(key: EngineKey) -> Result<Engine, Error> {
     };
     let engine = shared(key.choice)?;
     match (key.threads, engine.kind()) {
-        (Some(n), BackendKind::Cpu) => Ok(Engine::from_backend(
-            AnyBackend::Cpu(Cpu::with_threads(n)?),
-            false,
-        )),
+        (Some(n), BackendKind::Cpu) => Engine::cpu_threads(n),
         _ => Ok(engine),
     }
 }

@@ -97,6 +97,7 @@ pub fn to_py(err: Error, file: Option<&std::path::Path>) -> PyErr {
 pub fn tools_to_py(err: nerf_asset_tools::ToolsError, file: &std::path::Path) -> PyErr {
     match err {
         nerf_asset_tools::ToolsError::Backend(b) => to_py(Error::Backend(b), Some(file)),
+        nerf_asset_tools::ToolsError::Engine(e) => to_py(e, Some(file)),
         other => with_fields(
             NerfAssetError::new_err(format!("{}: {other}", file.display())),
             Some(file),

@@ -15,7 +15,7 @@ fn cpu_seconds() -> f64 {
         .unwrap_or(0.0)
 }
 
-use nerf_asset::cpu::Cpu;
+use nerf_asset_cpu::Cpu;
 use nerf_asset_tools::bake::{bake, BakeOptions};
 use nerf_asset_tools::synth::{build_unbaked, SynthKind, SynthSpec};
 

@@ -385,7 +385,7 @@ pub fn bake<B: Backend>(
 mod tests {
     use super::*;
     use crate::synth::{AnalyticKind, SynthKind, SynthSpec};
-    use nerf_asset::cpu::Cpu;
+    use nerf_asset_cpu::Cpu;
 
     fn sphere(conventions: Conventions) -> (Asset, Model) {
         let spec = SynthSpec::new(SynthKind::Analytic(AnalyticKind::Sphere), false)

@@ -180,7 +180,7 @@ pub fn check_density<B: Backend>(
 mod tests {
     use super::*;
     use crate::synth::{AnalyticKind, SynthKind, SynthSpec};
-    use nerf_asset::cpu::Cpu;
+    use nerf_asset_cpu::Cpu;
 
     #[test]
     fn baked_assets_are_consistent_and_corrupted_ones_not() {

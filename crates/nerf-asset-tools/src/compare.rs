@@ -657,8 +657,8 @@ pub fn compare_dir<A: Backend, B: Backend>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nerf_asset::cpu::{Cpu, CpuModel};
     use nerf_asset_core::BackendError;
+    use nerf_asset_cpu::{Cpu, CpuModel};
     use nerf_asset_format::example::{example_asset, ExampleShape};
 
     /// The CPU backend with `skew` added to its spatial outputs and pixels: a backend that

@@ -32,6 +32,9 @@ pub enum ToolsError {
         location: String,
         message: String,
     },
+    /// The engine's own error (a frame request, a render, PNG encoding).
+    #[error(transparent)]
+    Engine(#[from] nerf_asset::Error),
     /// A file extension the command does not handle.
     #[error("{path}: unsupported file type (expected {expected})")]
     UnsupportedFormat {
@@ -44,6 +47,7 @@ impl nerf_asset::DeviceFault for ToolsError {
     fn device_fault(&self) -> Option<&BackendError> {
         match self {
             ToolsError::Backend(b) => b.device_fault(),
+            ToolsError::Engine(e) => e.device_fault(),
             _ => None,
         }
     }
@@ -52,7 +56,10 @@ impl nerf_asset::DeviceFault for ToolsError {
 impl ToolsError {
     /// Whether a cancellation token stopped the work.
     pub fn is_cancelled(&self) -> bool {
-        matches!(self, ToolsError::Backend(BackendError::Cancelled))
+        match self {
+            ToolsError::Engine(e) => e.is_cancelled(),
+            e => matches!(e, ToolsError::Backend(BackendError::Cancelled)),
+        }
     }
 
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> ToolsError {

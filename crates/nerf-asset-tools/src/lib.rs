@@ -5,7 +5,7 @@
 //! the SEMANTICS.md section 8 consistency check ([`check_density`]), the `inspect --json`
 //! overview ([`inspect`]), convention recovery
 //! ([`calibrate`], section 13), table files ([`tables`]: CSV, JSON, NPY, NPZ) and the
-//! query itself ([`query_io`]). Everything is generic over `nerf_asset_core::Backend`. What it is not: no argument parsing or progress
+//! query itself ([`query_io`]), turntables ([`turntable`]: GIF, MP4, numbered PNGs). Everything is generic over `nerf_asset_core::Backend`. What it is not: no argument parsing or progress
 //! bars (the CLI drives those through callbacks), no file format code (the format crate).
 
 pub mod bake;
@@ -21,5 +21,6 @@ pub mod mesh;
 pub mod query_io;
 pub mod synth;
 pub mod tables;
+pub mod turntable;
 
 pub use error::ToolsError;

@@ -136,8 +136,8 @@ pub fn run_query<B: Backend>(
 mod tests {
     use super::*;
     use crate::synth::{AnalyticKind, SynthKind, SynthSpec};
-    use nerf_asset::cpu::Cpu;
     use nerf_asset_core::{ColorMode, Conventions, Vec3};
+    use nerf_asset_cpu::Cpu;
 
     fn pts() -> Vec<Vec3> {
         vec![

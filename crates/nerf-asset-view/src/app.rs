@@ -16,7 +16,6 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop, EventLoopProxy}
 use winit::window::WindowId;
 
 use crate::controller::Controller;
-use crate::device_frame::DeviceFrame;
 use crate::gfx::Gfx;
 use crate::keys::Key;
 use crate::scheduler::{Job, Scheduler, Stage};
@@ -119,7 +118,7 @@ struct App {
     gfx: Option<Gfx>,
     texture: Option<egui::TextureHandle>,
     /// The last wgpu frame, drawn from the device (then `texture` is None).
-    device_frame: Option<DeviceFrame>,
+    device_frame: Option<nerf_asset::FrameBuffer>,
     /// A window capture asked for by the script, written at the next paint.
     window_capture: Option<PathBuf>,
     /// The settings panel's rect in physical pixels, as last painted.
@@ -460,12 +459,9 @@ impl App {
         let Some(shown) = &self.shown else { return };
         let (width, height) = shown.frame.size();
         // A device frame is read back here, once, for the file.
-        let rgba = match (&shown.frame, &self.gfx) {
-            (Frame::Host(image), _) => Ok(image.rgba.clone()),
-            (Frame::Device(d), Some(gfx)) => {
-                crate::device_frame::read_pixels(&gfx.device, &gfx.queue, d)
-            }
-            (Frame::Device(_), None) => Err("no window device".to_string()),
+        let rgba = match &shown.frame {
+            Frame::Host(image) => Ok(image.rgba.clone()),
+            Frame::Device(d) => d.read_pixels(),
         };
         let result = rgba.and_then(|rgba| {
             let rgb: Vec<f32> = rgba

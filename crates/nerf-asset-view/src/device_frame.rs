@@ -1,97 +1,12 @@
-//! Frames that stay on the GPU: the wgpu backend renders into a buffer on the window's own
-//! device ([`nerf_asset::Scene::render_to_buffer`]) and an egui paint callback draws that
-//! buffer into the view, so a wgpu frame is never read back to be shown. Screenshots read
-//! it back once ([`read_pixels`]).
-
-use std::sync::Arc;
+//! Frames that stay on the GPU: the wgpu engine renders into a facade
+//! [`FrameBuffer`] on the window's own device ([`nerf_asset::Scene::frame_buffer`],
+//! [`nerf_asset::Scene::render_to_buffer`]) and an egui paint callback draws that buffer
+//! into the view, so a wgpu frame is never read back to be shown. Screenshots read it back
+//! once ([`FrameBuffer::read_pixels`]).
 
 use egui_wgpu::{CallbackResources, CallbackTrait, ScreenDescriptor};
+use nerf_asset::FrameBuffer;
 use wgpu::util::DeviceExt;
-
-/// A rendered frame on the device: row-major RGBA f32, `width x height`.
-#[derive(Clone)]
-pub struct DeviceFrame {
-    pub buffer: Arc<wgpu::Buffer>,
-    pub width: u32,
-    pub height: u32,
-}
-
-impl std::fmt::Debug for DeviceFrame {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "DeviceFrame({} x {})", self.width, self.height)
-    }
-}
-
-impl DeviceFrame {
-    /// Whether a `width x height` frame fits one storage binding of `device` (the view binds
-    /// the whole frame).
-    pub fn fits(device: &wgpu::Device, width: u32, height: u32) -> bool {
-        let l = device.limits();
-        let max = l.max_storage_buffer_binding_size.min(l.max_buffer_size);
-        width as u64 * height as u64 * 16 <= max
-    }
-
-    /// A buffer for a `width x height` frame: the renderer copies into it, the view reads it
-    /// as storage, a screenshot copies out of it.
-    pub fn allocate(device: &wgpu::Device, width: u32, height: u32) -> DeviceFrame {
-        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("nerf-asset-view frame"),
-            size: (width as u64 * height as u64 * 16).max(16),
-            usage: wgpu::BufferUsages::STORAGE
-                | wgpu::BufferUsages::COPY_DST
-                | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        DeviceFrame {
-            buffer: Arc::new(buffer),
-            width,
-            height,
-        }
-    }
-}
-
-/// The frame's RGBA values, read back (for a screenshot).
-pub fn read_pixels(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    frame: &DeviceFrame,
-) -> Result<Vec<f32>, String> {
-    let size = frame.width as u64 * frame.height as u64 * 16;
-    let staging = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("nerf-asset-view screenshot"),
-        size,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-        label: Some("nerf-asset-view screenshot"),
-    });
-    enc.copy_buffer_to_buffer(&frame.buffer, 0, &staging, 0, Some(size));
-    queue.submit([enc.finish()]);
-    let slice = staging.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| format!("screenshot: waiting for the GPU: {e}"))?;
-    match rx.recv() {
-        Ok(Ok(())) => {}
-        Ok(Err(e)) => return Err(format!("screenshot: mapping the frame failed: {e}")),
-        Err(_) => return Err("screenshot: the frame readback never completed".into()),
-    }
-    let pixels = {
-        let view = slice
-            .get_mapped_range()
-            .map_err(|e| format!("screenshot: reading the mapped frame: {e}"))?;
-        view.chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect()
-    };
-    staging.unmap();
-    Ok(pixels)
-}
 
 const SHADER: &str = r#"
 struct Dims { size: vec2<u32>, pad: vec2<u32> };
@@ -122,7 +37,7 @@ struct VOut { @builtin(position) pos: vec4<f32>, @location(0) uv: vec2<f32> };
 }
 "#;
 
-/// The pipeline that draws a [`DeviceFrame`], kept in egui-wgpu's callback resources.
+/// The pipeline that draws a [`FrameBuffer`], kept in egui-wgpu's callback resources.
 pub struct FramePipeline {
     pipeline: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
@@ -190,8 +105,8 @@ impl FramePipeline {
     }
 }
 
-/// Draws one [`DeviceFrame`] into the rect it is painted at.
-pub struct FrameCallback(pub DeviceFrame);
+/// Draws one [`FrameBuffer`] into the rect it is painted at.
+pub struct FrameCallback(pub FrameBuffer);
 
 impl CallbackTrait for FrameCallback {
     fn prepare(
@@ -205,7 +120,7 @@ impl CallbackTrait for FrameCallback {
         let Some(p) = resources.get_mut::<FramePipeline>() else {
             return Vec::new();
         };
-        let dims = [self.0.width, self.0.height, 0, 0];
+        let dims = [self.0.width(), self.0.height(), 0, 0];
         let dims: Vec<u8> = dims.iter().flat_map(|v| v.to_le_bytes()).collect();
         let uniform = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("nerf-asset-view frame size"),
@@ -218,7 +133,7 @@ impl CallbackTrait for FrameCallback {
             entries: &[
                 wgpu::BindGroupEntry {
                     binding: 0,
-                    resource: self.0.buffer.as_entire_binding(),
+                    resource: self.0.buffer().as_entire_binding(),
                 },
                 wgpu::BindGroupEntry {
                     binding: 1,

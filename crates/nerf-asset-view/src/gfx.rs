@@ -90,10 +90,15 @@ impl Gfx {
         })
     }
 
-    /// The wgpu backend on this window's device, so its frames never leave the GPU.
-    pub fn backend(&self) -> Result<nerf_asset::wgpu::Wgpu, String> {
-        nerf_asset::wgpu::Wgpu::with_device(&self.info, self.device.clone(), self.queue.clone())
-            .map_err(|e| e.to_string())
+    /// The wgpu engine on this window's device, so its frames never leave the GPU.
+    pub fn backend(&self) -> Result<nerf_asset::Engine, String> {
+        nerf_asset::Engine::wgpu_on_device(
+            &self.info,
+            self.device.clone(),
+            self.queue.clone(),
+            false,
+        )
+        .map_err(|e| e.to_string())
     }
 
     /// The view's size in physical pixels.

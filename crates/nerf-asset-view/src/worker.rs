@@ -7,11 +7,9 @@ use std::time::{Duration, Instant, SystemTime};
 
 use glam::Vec3;
 use nerf_asset::{
-    AnyBackend, AssetFile, BackendChoice, BackendKind, Camera, CameraRanges, CancelToken, Control,
-    Conventions, Engine, Image, OrbitParams, RenderOptions, Scene,
+    AssetFile, BackendChoice, BackendKind, Camera, CameraRanges, CancelToken, Control, Conventions,
+    Engine, FrameBuffer, Image, OrbitParams, RenderOptions, Scene,
 };
-
-use crate::device_frame::DeviceFrame;
 
 /// What the window asks of the render thread.
 pub enum Request {
@@ -24,7 +22,7 @@ pub enum Request {
     Backend(BackendChoice),
     /// The wgpu backend on the window's device (sent before the first `Open`): wgpu scenes
     /// are prepared on it and render their frames into its buffers.
-    UseDevice(Box<nerf_asset::wgpu::Wgpu>),
+    UseDevice(Box<Engine>),
     Render {
         id: u64,
         camera: Camera,
@@ -46,14 +44,14 @@ pub enum Reply {
 /// A rendered frame: the CPU's image, or a wgpu frame left on the window's device.
 pub enum Frame {
     Host(Image),
-    Device(DeviceFrame),
+    Device(FrameBuffer),
 }
 
 impl Frame {
     pub fn size(&self) -> (u32, u32) {
         match self {
             Frame::Host(i) => (i.width, i.height),
-            Frame::Device(d) => (d.width, d.height),
+            Frame::Device(d) => (d.width(), d.height()),
         }
     }
 }
@@ -91,8 +89,8 @@ struct State {
     conventions: Conventions,
     cpu: Engine,
     wgpu: Option<Engine>,
-    /// The window's device, when the wgpu backend runs on it.
-    device: Option<wgpu::Device>,
+    /// Whether the wgpu engine runs on the window's device (its frames can stay there).
+    window_device: bool,
     choice: BackendChoice,
     file: Option<AssetFile>,
     node: Option<usize>,
@@ -114,7 +112,7 @@ pub fn spawn(
                 conventions,
                 cpu: Engine::cpu(),
                 wgpu: None,
-                device: None,
+                window_device: false,
                 choice,
                 file: None,
                 node: None,
@@ -138,10 +136,10 @@ impl State {
     fn handle(&mut self, req: Request) -> Option<Reply> {
         Some(match req {
             Request::UseDevice(wgpu) => {
-                self.device = Some(wgpu.device().clone());
+                self.window_device = true;
                 // `auto` still falls back to the CPU on a device fault.
                 let fallback = self.choice == BackendChoice::Auto;
-                self.wgpu = Some(Engine::from_backend(AnyBackend::Wgpu(*wgpu), fallback));
+                self.wgpu = Some(Engine::from_backend(wgpu.backend().clone(), fallback));
                 return None;
             }
             Request::Open { path, node } => Reply::Opened(self.open(path, node).map(Box::new)),
@@ -170,18 +168,19 @@ impl State {
                     None => Err(RenderFailure::Failed("no asset is prepared".into())),
                     Some(scene) => {
                         let control = Control::new().cancel(&token);
-                        let frame = match (&self.device, scene.kind()) {
-                            // On the window's device: the frame stays there (when one binding
-                            // can hold it; a larger frame is read back and uploaded instead).
-                            (Some(device), BackendKind::Wgpu)
-                                if DeviceFrame::fits(device, camera.width, camera.height) =>
-                            {
-                                let f = DeviceFrame::allocate(device, camera.width, camera.height);
-                                scene
-                                    .render_to_buffer(&camera, &options, &control, &f.buffer)
-                                    .map(|_| Frame::Device(f))
+                        // On the window's device the frame stays there (when one binding can
+                        // hold it; a larger frame is read back and uploaded instead).
+                        let target = match (self.window_device, scene.kind()) {
+                            (true, BackendKind::Wgpu) => {
+                                scene.frame_buffer(camera.width, camera.height)
                             }
-                            _ => scene.render(&camera, &options, &control).map(Frame::Host),
+                            _ => None,
+                        };
+                        let frame = match target {
+                            Some(f) => scene
+                                .render_to_buffer(&camera, &options, &control, &f)
+                                .map(|_| Frame::Device(f)),
+                            None => scene.render(&camera, &options, &control).map(Frame::Host),
                         };
                         match frame {
                             Ok(f) => Ok(f),

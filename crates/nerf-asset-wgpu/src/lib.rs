@@ -134,6 +134,11 @@ impl Wgpu {
         &self.shared.gpu.device
     }
 
+    /// The queue this backend submits on (a read-back of a [`Wgpu::render_to_buffer`] frame).
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.shared.gpu.queue
+    }
+
     /// The adapter this backend runs on.
     pub fn adapter(&self) -> &AdapterSummary {
         &self.shared.gpu.adapter

@@ -57,6 +57,15 @@ impl Engine {
         Engine::from_backend(AnyBackend::Cpu(Cpu::new()), false)
     }
 
+    /// The CPU backend on a rayon pool of `threads` threads of its own (not the global
+    /// pool), so engines made this way run side by side instead of queueing for one pool.
+    pub fn cpu_threads(threads: usize) -> Result<Engine, Error> {
+        Ok(Engine::from_backend(
+            AnyBackend::Cpu(Cpu::with_threads(threads)?),
+            false,
+        ))
+    }
+
     /// An engine on an already created backend; `fallback` makes device faults move work
     /// to the CPU, as `auto` does.
     pub fn from_backend(backend: AnyBackend, fallback: bool) -> Engine {

@@ -6,11 +6,14 @@
 //! What it is for: [`open`] (an [`AssetFile`]), [`Engine`] (the backend chosen by
 //! [`BackendChoice`]: `cpu`, `wgpu` or `auto`), [`Scene`] (an asset prepared on an engine),
 //! [`Control`] (a [`CancelToken`] and a progress callback for long work), [`CameraRanges`]
-//! (the orbit clamping every viewer shares), [`save_png`], and
-//! re-exports of the format and core crates and both backends. What it is not: file formats
-//! beyond opening and PNG output (see [`format`]), conventions and reference semantics (see
-//! [`core`]), kernels (see [`cpu`], [`wgpu`]), or the table formats, bakes and reports of
-//! `nerf-asset-tools`.
+//! (the orbit clamping every viewer shares), [`FrameRequest`] (a frame's overrides, checked
+//! and resolved), [`save_png`], a wgpu engine on a caller's device with the
+//! `FrameBuffer`s it renders into (a viewer's window), and re-exports of the format and core
+//! crates. The backends themselves are not re-exported: front ends reach them only through
+//! [`Engine`] and [`AnyBackend`]. What it is not: file formats beyond opening and PNG output
+//! (see [`format`]), conventions and reference semantics (see [`core`]), kernels (the
+//! `nerf-asset-cpu` and `nerf-asset-wgpu` crates), or the table formats, bakes, turntables
+//! and reports of `nerf-asset-tools`.
 //!
 //! Features: `cpu` (always available; the reference backend), `wgpu` (default; the GPU
 //! backend through wgpu, on any adapter including Mesa's lavapipe).
@@ -59,16 +62,16 @@
 //!
 //! # Static dispatch
 //!
-//! Library users who know their backend can use it directly through the [`Backend`] trait;
-//! a model prepared by one backend cannot be given to another. [`AnyBackend`] is the enum
-//! behind [`Engine`], itself a [`Backend`] (with [`AnyModel`]), so generic code (the tools,
-//! the test suites) runs on either.
+//! Generic code (the tools, the test suites) runs on any backend through the [`Backend`]
+//! trait; a model prepared by one backend cannot be given to another. [`AnyBackend`] is the
+//! enum behind [`Engine`] ([`Engine::backend`]), itself a [`Backend`] (with [`AnyModel`]).
 //! ```
-//! use nerf_asset::{Backend, Model, cpu::Cpu};
+//! use nerf_asset::{Backend, Engine, Model};
 //! # let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/valid/two-spheres.gltf");
 //! let file = nerf_asset::open(path)?;
 //! let model = Model::new(file.asset(), &Default::default())?;
-//! let cpu = Cpu::new();
+//! let engine = Engine::cpu_threads(2)?;
+//! let cpu = engine.backend();
 //! let prepared = cpu.prepare(&model)?;
 //! let raw = cpu.spatial(&prepared, &[glam::Vec3::ZERO])?;
 //! assert_eq!(raw.len(), model.spatial_outputs());
@@ -77,6 +80,8 @@
 
 mod any;
 mod choice;
+#[cfg(feature = "wgpu")]
+mod device;
 mod engine;
 mod fault;
 mod file;
@@ -88,13 +93,12 @@ mod scene;
 use std::path::PathBuf;
 
 pub use nerf_asset_core as core;
-pub use nerf_asset_cpu as cpu;
 pub use nerf_asset_format as format;
-#[cfg(feature = "wgpu")]
-pub use nerf_asset_wgpu as wgpu;
 
 pub use any::{adapters, AdapterSummary, AnyBackend, AnyModel, BackendKind};
 pub use choice::BackendChoice;
+#[cfg(feature = "wgpu")]
+pub use device::FrameBuffer;
 pub use engine::Engine;
 pub use fault::DeviceFault;
 pub use file::{open, AssetFile};

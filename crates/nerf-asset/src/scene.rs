@@ -150,8 +150,8 @@ impl Scene {
         self.with_fallback(|b, m, _| b.render_controlled(m, camera, options, control))
     }
 
-    /// Renders into `target`, a buffer on the wgpu device this scene runs on, without
-    /// reading the pixels back (row-major RGBA f32, the values [`Scene::render`]'s image
+    /// Renders into `target`, a buffer on the wgpu device this scene runs on
+    /// ([`Scene::frame_buffer`]), without reading the pixels back (row-major RGBA f32, the values [`Scene::render`]'s image
     /// holds; see [`nerf_asset_wgpu::Wgpu::render_to_buffer`]). A viewer that presents with
     /// the same device draws them from there. No CPU fallback: the buffer belongs to that
     /// device, so a CPU scene is an error.
@@ -161,11 +161,11 @@ impl Scene {
         camera: &Camera,
         options: &RenderOptions,
         control: &Control,
-        target: &nerf_asset_wgpu::wgpu::Buffer,
+        target: &crate::FrameBuffer,
     ) -> Result<nerf_asset_core::RenderStats, Error> {
         match (self.engine.backend(), &self.prepared) {
             (AnyBackend::Wgpu(b), AnyModel::Wgpu(m)) => {
-                Ok(b.render_to_buffer(m, camera, options, control, target)?)
+                Ok(b.render_to_buffer(m, camera, options, control, target.buffer())?)
             }
             _ => Err(Error::Backend(BackendError::InvalidInput(
                 "render_to_buffer: this scene runs on the CPU backend; only a wgpu scene renders into a device buffer".into(),

@@ -115,8 +115,18 @@ fn check_args(args: &Args) -> Result<()> {
     if args.reps == 0 || args.reps > 1000 {
         bail!("--reps: {} must be in 1..=1000", args.reps);
     }
-    common::check_image_args(args.width, args.height, args.spp)?;
-    Ok(())
+    // The render stage's size and spp are checked as every frame is: the engine's check.
+    nerf_asset::FrameRequest {
+        camera: nerf_asset::CameraRequest {
+            width: args.width,
+            height: args.height,
+            ..Default::default()
+        },
+        spp: Some(args.spp),
+        ..Default::default()
+    }
+    .check()
+    .map_err(super::shot::flag_error)
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -190,6 +200,15 @@ struct Setup<'a> {
 }
 
 /// Every stage on one backend.
+/// A stage's error, for the engine's fallback: a device fault is the backend error inside.
+struct StageError(anyhow::Error);
+
+impl nerf_asset::DeviceFault for StageError {
+    fn device_fault(&self) -> Option<&BackendError> {
+        (self.0.downcast_ref::<BackendError>()).filter(|b| b.is_device_fault())
+    }
+}
+
 fn run_stages(b: &AnyBackend, s: &Setup<'_>) -> Result<(f64, Vec<StageFigure>, u64)> {
     let (args, model, tick) = (s.args, s.model, s.tick);
     let t = Instant::now();
@@ -293,8 +312,7 @@ pub fn run(args: &Args) -> Result<Status> {
     let asset = &node.asset;
     let model = Model::new(asset, &conventions)
         .with_context(|| format!("{}: node {}", args.file.display(), node.node_index))?;
-    let engine = args.compute.engine()?;
-    let backend = engine.backend();
+    let mut engine = args.compute.engine()?;
 
     let mut options = RenderOptions::from_asset(asset);
     options.spp = args.spp;
@@ -322,9 +340,17 @@ pub fn run(args: &Args) -> Result<Status> {
         options,
         tick: &tick,
     };
-    let timestamps = backend.has_timestamps();
-    let (prepare_ms, stages, samples_evaluated) = run_stages(backend, &setup)?;
+    // Through the engine: under `auto` a device fault reruns every stage on the CPU (one
+    // note), so the figures are all one backend's.
+    let (prepare_ms, stages, samples_evaluated) = engine
+        .run(|backend| {
+            bar.set_position(0);
+            run_stages(backend, &setup).map_err(StageError)
+        })
+        .map_err(|e| e.0)?;
     bar.finish_and_clear();
+    let backend = engine.backend();
+    let timestamps = backend.has_timestamps();
     let report = Report {
         file: args.file.display().to_string(),
         backend: backend.name(),

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use nerf_asset::AssetFile;
 
 /// Opens `path` through the engine ([`nerf_asset::open`]: default limits, at least one
@@ -48,22 +48,6 @@ pub fn json_pointer(path: &str) -> String {
         }
     }
     out
-}
-
-/// The image options `render` and `bench` share: at least 1x1, at most 2^28 pixels, spp a
-/// positive perfect square (SEMANTICS.md section 10).
-pub fn check_image_args(width: u32, height: u32, spp: u32) -> Result<()> {
-    if width == 0 || height == 0 {
-        bail!("--width/--height: image size {width}x{height} must be at least 1x1");
-    }
-    if (width as u64) * (height as u64) > nerf_asset::MAX_FRAME_PIXELS {
-        bail!("--width/--height: {width}x{height} is more than 2^28 pixels");
-    }
-    let n = (spp as f64).sqrt().round() as u32;
-    if spp == 0 || n * n != spp {
-        bail!("--spp: {spp} is not a perfect square (1, 4, 9, 16, ...)");
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use nerf_asset::{Control, FrameRequest, Image, PngCompression, RenderStats, Scene};
+use nerf_asset::{Control, FrameRequest, PngCompression, RenderStats, Scene};
 use nerf_asset_tools::images::{self, BitDepth, FloatImage};
+use nerf_asset_tools::turntable::{self, encode_frame, Format, Mp4Writer};
 
 use super::common;
 use super::shot::ShotArgs;
@@ -79,19 +80,16 @@ fn sink(args: &Args) -> Result<Sink> {
     let out = &args.output;
     let ext = output::extension(out)?;
     let pattern = out.to_string_lossy().contains('%');
-    Ok(match (args.turntable.is_some(), ext.as_str(), pattern) {
-        (false, "png", false) => Sink::Png,
-        (false, _, _) => bail!(
+    Ok(match (args.turntable.is_some(), Format::of(out)) {
+        (false, _) if ext == "png" && !pattern => Sink::Png,
+        (false, _) => bail!(
             "{}: a single frame is written as .png (use --turntable N for .gif, .mp4 or frames_%04d.png)",
             out.display()
         ),
-        (true, "gif", false) => Sink::Gif,
-        (true, "mp4", false) => Sink::Mp4,
-        (true, "png", true) => Sink::Frames,
-        (true, _, _) => bail!(
-            "{}: a turntable is written as .gif, .mp4 or a numbered pattern like frames_%04d.png",
-            out.display()
-        ),
+        (true, Some(Format::Gif)) => Sink::Gif,
+        (true, Some(Format::Mp4)) => Sink::Mp4,
+        (true, Some(Format::Frames)) => Sink::Frames,
+        (true, None) => bail!("{}: {}", out.display(), turntable::FORMATS),
     })
 }
 
@@ -135,7 +133,7 @@ pub fn run(args: &Args) -> Result<Status> {
         output::check_writable(o, &[&args.file], args.force)?;
     }
     if matches!(sink, Sink::Mp4) {
-        ensure_ffmpeg()?;
+        turntable::ensure_ffmpeg().map_err(anyhow::Error::msg)?;
     }
 
     let mut phases = Phases::default();
@@ -181,7 +179,7 @@ pub fn run(args: &Args) -> Result<Status> {
     };
     let azimuths = match args.turntable {
         None => vec![None],
-        Some(n) => turntable_azimuths(asset.camera_azim_minmax(), n)
+        Some(n) => turntable::azimuths(asset.camera_azim_minmax(), n)
             .into_iter()
             .map(Some)
             .collect(),
@@ -197,16 +195,14 @@ pub fn run(args: &Args) -> Result<Status> {
     let bar = progress::bar(pixels * frames_total as u64, "render");
     let mut stats = RenderStats::default();
     let mut gif_frames = Vec::new();
-    let mut mp4 = None;
+    let mut mp4: Option<(Mp4Writer, output::Temp)> = None;
     let mut render_time = Duration::ZERO;
     let mut warned = false;
     // PNG outputs (frame, depth, numbered frames) appear together at the end, or not at all.
     let mut staged = output::Staged::default();
     for (i, azim) in azimuths.iter().enumerate() {
         if let Some(a) = azim {
-            request.camera.azim = Some(*a);
-            // The turntable sweeps the range itself: never clamp its azimuths.
-            request.camera.unclamped = true;
+            request = turntable::frame_request(&request, *a);
         }
         let frame = request.resolve(asset)?;
         let (camera, options, warnings) = (frame.camera, frame.options, frame.warnings);
@@ -239,16 +235,21 @@ pub fn run(args: &Args) -> Result<Status> {
             }
             Sink::Gif => gif_frames.push(image.rgba),
             Sink::Mp4 => {
-                let enc = match &mut mp4 {
+                let (enc, _) = match &mut mp4 {
                     Some(e) => e,
-                    None => mp4.insert(Mp4Writer::start(
-                        &args.output,
-                        args.shot.width,
-                        args.shot.height,
-                        args.fps,
-                    )?),
+                    None => {
+                        let tmp = output::Temp::new(&args.output);
+                        let enc = Mp4Writer::start(
+                            tmp.path(),
+                            args.shot.width,
+                            args.shot.height,
+                            args.fps,
+                        )
+                        .map_err(anyhow::Error::msg)?;
+                        mp4.insert((enc, tmp))
+                    }
                 };
-                enc.push(&image.rgba)?;
+                enc.push(&image.rgba).map_err(anyhow::Error::msg)?;
             }
         }
         if let (Some(path), Some(d)) = (&args.depth, &image.depth) {
@@ -273,13 +274,15 @@ pub fn run(args: &Args) -> Result<Status> {
     staged.publish()?;
     match sink {
         Sink::Gif => {
-            let delay = (100 / args.fps).max(1) as u16;
+            let delay = turntable::gif_delay(args.fps);
             let bytes = images::encode_gif(args.shot.width, args.shot.height, &gif_frames, delay)?;
             output::write_atomic(&args.output, &bytes)?;
         }
         Sink::Mp4 => {
-            if let Some(enc) = mp4 {
-                enc.finish()?;
+            if let Some((enc, tmp)) = mp4 {
+                enc.finish().map_err(anyhow::Error::msg)?;
+                crate::cancel::check()?;
+                tmp.publish()?;
             }
         }
         _ => {}
@@ -299,50 +302,9 @@ pub fn run(args: &Args) -> Result<Status> {
     Ok(Status::Success)
 }
 
-/// Turntable azimuths over the asset's range: a full circle without repeating the first
-/// frame when the range spans 360 degrees, else both ends included.
-pub fn turntable_azimuths(range: [f32; 2], n: u32) -> Vec<f32> {
-    let [lo, hi] = range;
-    let span = hi - lo;
-    (0..n)
-        .map(|i| {
-            if span >= 360.0 || n == 1 {
-                lo + span.min(360.0) * i as f32 / n as f32
-            } else {
-                lo + span * i as f32 / (n - 1) as f32
-            }
-        })
-        .collect()
-}
-
 fn frame_path(pattern: &Path, i: usize) -> Result<PathBuf> {
-    output::numbered(pattern, i)
+    turntable::frame_path(pattern, i)
         .with_context(|| format!("{}: bad frame pattern", pattern.display()))
-}
-
-fn encode_frame(
-    image: &Image,
-    alpha: bool,
-    depth: BitDepth,
-    level: PngCompression,
-) -> Result<Vec<u8>> {
-    let rgb;
-    let (channels, data) = if alpha {
-        (4, &image.rgba[..])
-    } else {
-        rgb = images::rgba_to_rgb(&image.rgba);
-        (3, &rgb[..])
-    };
-    Ok(nerf_asset::encode_png_with(
-        FloatImage {
-            width: image.width,
-            height: image.height,
-            channels,
-            data,
-        },
-        depth,
-        level,
-    )?)
 }
 
 fn print_summary(
@@ -370,126 +332,4 @@ fn print_summary(
         stats.skipped_distance,
         scene.name()
     );
-}
-
-fn ensure_ffmpeg() -> Result<()> {
-    match std::process::Command::new("ffmpeg")
-        .arg("-version")
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .status()
-    {
-        Ok(s) if s.success() => Ok(()),
-        _ => bail!(
-            "writing .mp4 needs ffmpeg on PATH, which was not found (install it, e.g. apt-get install ffmpeg, or write .gif / frames_%04d.png)"
-        ),
-    }
-}
-
-/// Frames piped as raw RGB into ffmpeg, which writes a temporary file published at the end.
-/// Dropped before `finish` (an error, Ctrl-C), it stops ffmpeg and removes the file.
-struct Mp4Writer {
-    child: std::process::Child,
-    tmp: Option<output::Temp>,
-    out: PathBuf,
-}
-
-impl Drop for Mp4Writer {
-    fn drop(&mut self) {
-        if self.tmp.is_some() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
-
-impl Mp4Writer {
-    fn start(out: &Path, width: u32, height: u32, fps: u32) -> Result<Mp4Writer> {
-        let tmp = output::Temp::new(out);
-        let child = std::process::Command::new("ffmpeg")
-            .args([
-                "-hide_banner",
-                "-loglevel",
-                "error",
-                "-y",
-                "-f",
-                "rawvideo",
-                "-pix_fmt",
-                "rgb24",
-            ])
-            .args([
-                "-s",
-                &format!("{width}x{height}"),
-                "-r",
-                &fps.to_string(),
-                "-i",
-                "-",
-            ])
-            // yuv420p needs even sizes: pad by one pixel when odd.
-            .args([
-                "-vf",
-                "pad=ceil(iw/2)*2:ceil(ih/2)*2",
-                "-pix_fmt",
-                "yuv420p",
-                "-c:v",
-                "libx264",
-            ])
-            .arg(tmp.path())
-            .stdin(std::process::Stdio::piped())
-            .spawn()
-            .context("could not start ffmpeg")?;
-        Ok(Mp4Writer {
-            child,
-            tmp: Some(tmp),
-            out: out.to_path_buf(),
-        })
-    }
-
-    fn push(&mut self, rgba: &[f32]) -> Result<()> {
-        use std::io::Write;
-        let rgb: Vec<u8> = rgba
-            .chunks_exact(4)
-            .flat_map(|p| {
-                [
-                    images::quantize8(p[0]),
-                    images::quantize8(p[1]),
-                    images::quantize8(p[2]),
-                ]
-            })
-            .collect();
-        self.child
-            .stdin
-            .as_mut()
-            .context("ffmpeg stdin closed")?
-            .write_all(&rgb)
-            .context("ffmpeg stopped accepting frames")
-    }
-
-    fn finish(mut self) -> Result<()> {
-        drop(self.child.stdin.take());
-        let status = self.child.wait().context("waiting for ffmpeg")?;
-        if !status.success() {
-            bail!("{}: ffmpeg failed ({status})", self.out.display());
-        }
-        crate::cancel::check()?;
-        match self.tmp.take() {
-            Some(tmp) => tmp.publish(),
-            None => Ok(()),
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn turntable_covers_the_range() {
-        assert_eq!(
-            turntable_azimuths([0.0, 360.0], 4),
-            vec![0.0, 90.0, 180.0, 270.0]
-        );
-        assert_eq!(turntable_azimuths([10.0, 50.0], 3), vec![10.0, 30.0, 50.0]);
-        assert_eq!(turntable_azimuths([10.0, 50.0], 1), vec![10.0]);
-    }
 }

@@ -63,10 +63,8 @@ pub struct ShotArgs {
 
 impl ShotArgs {
     /// Range checks clap cannot express: the engine's own [`FrameRequest::check`] (the
-    /// server's /render and the viewer apply the same), its messages naming our flags, plus
-    /// the CLI's image-size cap.
+    /// server's /render and the viewer apply the same), its messages naming our flags.
     pub fn check(&self) -> Result<()> {
-        super::common::check_image_args(self.width, self.height, self.spp)?;
         self.frame().check().map_err(flag_error)
     }
 
@@ -100,7 +98,7 @@ impl ShotArgs {
 }
 
 /// The engine's option error as the flag the user typed (`dist` -> `--dist`).
-fn flag_error(e: nerf_asset::Error) -> anyhow::Error {
+pub fn flag_error(e: nerf_asset::Error) -> anyhow::Error {
     match e {
         nerf_asset::Error::Core(CoreError::Option { option, message }) => {
             let flag = match option {
