@@ -304,6 +304,8 @@ fn accept_loop(ctx: &Arc<Context>, listener: TcpListener, max: usize) {
             break;
         }
         let Ok(mut stream) = stream else {
+            // Out of descriptors or memory: back off instead of spinning on the error.
+            std::thread::sleep(Duration::from_millis(20));
             continue;
         };
         if ctx.connections.fetch_add(1, Ordering::SeqCst) >= max {
