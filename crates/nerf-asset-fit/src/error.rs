@@ -21,6 +21,14 @@ pub enum FitError {
     /// Training diverged (a non-finite loss).
     #[error("training diverged at step {step} (loss {loss})")]
     Diverged { step: u64, loss: f32 },
+    /// The mesh could not be read (the message names the file).
+    #[error(transparent)]
+    Mesh(#[from] crate::mesh::MeshError),
+    /// The held-out evaluation failed.
+    #[error(transparent)]
+    Eval(#[from] crate::eval::EvalError),
+    #[error(transparent)]
+    Engine(#[from] nerf_asset::Error),
     #[error(transparent)]
     Backend(#[from] BackendError),
     #[error(transparent)]

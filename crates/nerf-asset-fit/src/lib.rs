@@ -24,6 +24,7 @@ pub mod distill;
 pub mod eval;
 pub mod export;
 pub mod mesh;
+pub mod mesh_fit;
 pub mod mesh_oracle;
 pub mod metrics;
 pub mod poses;

@@ -1,0 +1,121 @@
+//! `fit_mesh`: a mesh file distilled into a complete asset and scored on held-out views, the
+//! one call behind `nerf-asset fit mesh` and the Python `fit_mesh` (front ends only parse,
+//! show progress and write).
+
+use std::path::Path;
+
+use nerf_asset::{Conventions, Engine};
+use nerf_asset_format::Asset;
+
+use crate::distill::{fit_surface, Appearance, FitControl, FitOptions, FitReport};
+use crate::error::FitError;
+use crate::eval;
+use crate::mesh::Mesh;
+use crate::mesh_oracle::{self, MeshOracle};
+
+/// The held-out evaluation of a fit: `views` orbit views of `size` x `size` pixels
+/// ([`eval::orbit_views`] around the asset's default orbit), the asset through the engine
+/// against the mesh's reference render.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldOut {
+    pub views: u32,
+    pub size: u32,
+}
+
+/// Mean scores of the held-out views.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct HeldOutScore {
+    pub views: u32,
+    pub size: u32,
+    pub psnr: f64,
+    pub ssim: f64,
+    pub seconds: f64,
+}
+
+/// What [`fit_mesh`] produced.
+#[derive(Debug, Clone)]
+pub struct MeshFit {
+    pub asset: Asset,
+    pub report: FitReport,
+    pub held_out: Option<HeldOutScore>,
+}
+
+/// Reads the mesh at `path`, distils it under `opt` and scores the result on `held_out`.
+pub fn fit_mesh(
+    path: &Path,
+    opt: &FitOptions,
+    held_out: Option<HeldOut>,
+    control: &FitControl,
+) -> Result<MeshFit, FitError> {
+    let mesh = Mesh::open(path)?;
+    let appearance = match opt.appearance {
+        Appearance::Unlit => mesh_oracle::Appearance::Unlit,
+        Appearance::Lit => mesh_oracle::Appearance::Lit,
+    };
+    let oracle = MeshOracle::new(mesh, appearance);
+    let (asset, report) = fit_surface(&oracle, opt, control)?;
+    let held_out = match held_out {
+        Some(h) if h.views > 0 => {
+            let t = std::time::Instant::now();
+            let mut scene = Engine::cpu().prepare(&asset, &Conventions::default())?;
+            let views = eval::orbit_views(&scene.default_orbit(), h.views, h.size, h.size);
+            let options = scene.default_options();
+            let r = eval::evaluate_mesh(&mut scene, &oracle, &views, &options, false)?;
+            Some(HeldOutScore {
+                views: h.views,
+                size: h.size,
+                psnr: r.mean_psnr(),
+                ssim: r.mean_ssim(),
+                seconds: t.elapsed().as_secs_f64(),
+            })
+        }
+        _ => None,
+    };
+    Ok(MeshFit {
+        asset,
+        report,
+        held_out,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::distill::Budget;
+    use crate::net::Preset;
+    use crate::procedural::checker_sphere;
+
+    #[test]
+    fn a_procedural_glb_fits_validates_and_scores_on_held_out_views() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("ball.glb");
+        std::fs::write(&path, checker_sphere(0.5, 16, 32).to_glb()).unwrap();
+        let mut opt = FitOptions::preset(Preset::Small);
+        opt.budget = Budget::Steps(40);
+        opt.batch = 2048;
+        opt.density_shape = [48; 3];
+        opt.distance_shape = [24; 3];
+        let fit = fit_mesh(
+            &path,
+            &opt,
+            Some(HeldOut { views: 2, size: 32 }),
+            &FitControl::default(),
+        )
+        .unwrap();
+        let v = nerf_asset_format::validate_asset(&fit.asset, 0);
+        assert!(!v.has_errors(), "{:?}", v.errors().collect::<Vec<_>>());
+        let h = fit.held_out.unwrap();
+        // 40 steps give a blurred ball: measured 15.1 dB / SSIM 0.24 (seeded, and the same
+        // on any thread count); the floors leave 2 dB and 0.08 for other CPUs' libm.
+        assert!(h.psnr > 13.0 && h.ssim > 0.16, "{h:?}");
+        let missing = fit_mesh(
+            &dir.path().join("missing.glb"),
+            &opt,
+            None,
+            &FitControl::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(missing.contains("missing.glb"), "{missing}");
+    }
+}
