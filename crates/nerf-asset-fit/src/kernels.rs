@@ -21,6 +21,9 @@ use nerf_asset_core::reference::sigmoid;
 
 use crate::net::{encode_dir, Dense, Network, MAX_WIDTH};
 
+mod per_sample;
+pub use per_sample::SampleGrad;
+
 /// Samples per work unit (fixed: the order of the gradient sums depends on it).
 pub const CHUNK: usize = 256;
 
@@ -128,6 +131,15 @@ pub trait TrainKernels {
     /// Applies one Adam step of learning rate `lr` with the gradients of the last
     /// `forward_backward`, then clears them.
     fn adam_step(&mut self, net: &mut Network, adam: &AdamConfig, lr: f32);
+    /// Backward from per-sample output gradients (what the volume renderer's compositing
+    /// backward gives); leaves the gradients for `adam_step` as `forward_backward` does.
+    fn backward_samples(
+        &mut self,
+        net: &Network,
+        points: &[Vec3],
+        dirs: &[Vec3],
+        grads: &[SampleGrad],
+    );
 }
 
 /// The CPU implementation: rayon over fixed chunks, per-level scatter, lazy table Adam.
@@ -490,6 +502,16 @@ fn chunk_fwd_bwd(
 }
 
 impl TrainKernels for CpuKernels {
+    fn backward_samples(
+        &mut self,
+        net: &Network,
+        points: &[Vec3],
+        dirs: &[Vec3],
+        grads: &[SampleGrad],
+    ) {
+        self.backward_samples_cpu(net, points, dirs, grads);
+    }
+
     fn forward_backward(
         &mut self,
         net: &Network,

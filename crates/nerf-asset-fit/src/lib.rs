@@ -16,13 +16,14 @@ pub mod net;
 
 pub use error::FitError;
 pub use kernels::{
-    AdamConfig, Batch, CpuKernels, DensityTarget, LossWeights, StepStats, TrainKernels,
+    AdamConfig, Batch, CpuKernels, DensityTarget, LossWeights, SampleGrad, StepStats, TrainKernels,
 };
 pub use net::{NetShape, Network, Preset};
 pub mod analytic;
 pub mod distill;
 pub mod eval;
 pub mod export;
+pub mod images;
 pub mod mesh;
 pub mod mesh_fit;
 pub mod mesh_oracle;
