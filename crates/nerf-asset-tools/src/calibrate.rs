@@ -231,7 +231,7 @@ pub fn calibrate<B: Backend>(
 mod tests {
     use super::*;
     use crate::synth::{SynthKind, SynthSpec};
-    use nerf_asset::cpu::Cpu;
+    use nerf_asset_cpu::Cpu;
 
     #[test]
     fn calibration_recovers_the_baking_conventions() {
