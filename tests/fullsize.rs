@@ -25,10 +25,10 @@ fn full_asset() -> nerf_asset_core::Asset {
     if !path.exists() {
         std::fs::create_dir_all(&dir).unwrap();
         let doc = Document::from_asset(example_asset(&ExampleShape::full(), 7, true));
-        // Written under a temporary name and renamed, so a killed run leaves no half file.
-        let tmp = dir.join(format!("random-full.{}.tmp.glb", std::process::id()));
-        doc.write_path(&tmp).unwrap();
-        std::fs::rename(&tmp, &path).unwrap();
+        // Published atomically, so a killed run leaves no half file; a concurrent run writes
+        // the same bytes, so replacing its file is harmless.
+        doc.write_path(&path, nerf_asset_format::Overwrite::Force)
+            .unwrap();
     }
     let loaded = Document::from_path(&path, &Default::default())
         .unwrap_or_else(|e| panic!("{}: {e} (delete it to regenerate)", path.display()));

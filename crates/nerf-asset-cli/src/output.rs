@@ -2,27 +2,32 @@
 //! - never overwrite an input (even with `--force`);
 //! - never replace an existing file unless `--force` (like `cp -n`/`gltf-transform`'s refusal:
 //!   a re-run that would clobber last night's bake is more often a typo than intent);
-//! - always write atomically: a temporary file in the same directory, fsync, then a rename
-//!   (or, without `--force`, a no-clobber link, so a file that appeared meanwhile survives),
-//!   then an fsync of the directory. A failure or Ctrl-C removes the temporary file and leaves
-//!   any existing output byte-identical.
+//! - always write atomically through the one publish API (`nerf-asset-publish`): a temporary
+//!   file in the same directory, fsync, then a rename (or, without `--force`, a no-clobber
+//!   link, so a file that appeared meanwhile survives), then an fsync of the directory. A
+//!   failure or Ctrl-C removes the temporary file and leaves any existing output
+//!   byte-identical.
+//!
+//! Whether a file may be replaced is an [`Overwrite`] value each write carries (from the
+//! command's `--force`), never a registration elsewhere: a path no command checked is still
+//! never replaced without `--force`.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 
 use anyhow::{bail, Context, Result};
+use nerf_asset_publish::{Pending, PublishError};
 
-/// Outputs checked by [`check_writable`] and whether `--force` allows replacing them.
-static CHECKED: Mutex<Vec<(PathBuf, bool)>> = Mutex::new(Vec::new());
+pub use nerf_asset_publish::Overwrite;
+
 /// Temporary files that exist now (removed on a second Ctrl-C, which exits at once).
 static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
-static COUNTER: AtomicU64 = AtomicU64::new(0);
 
-/// Checks that `out` may be written: it is not one of `inputs` (compared after resolving
-/// symlinks and `..`), and it does not exist unless `force`. Remembers `force` for the
-/// final publish of `out` (see [`atomically`]).
-pub fn check_writable(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
+/// Checks up front that `out` may be written, so a clash is found before the work: it is not
+/// one of `inputs` (compared after resolving symlinks and `..`), its directory exists, and it
+/// does not exist unless `overwrite` is [`Overwrite::Force`]. The final publish decides again
+/// from the same value (a file may appear meanwhile).
+pub fn check_writable(out: &Path, inputs: &[&Path], overwrite: Overwrite) -> Result<()> {
     for input in inputs {
         if same_file(out, input) {
             bail!(
@@ -42,26 +47,13 @@ pub fn check_writable(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
             dir.display()
         );
     }
-    if out.exists() && !force {
+    if overwrite == Overwrite::Never && std::fs::symlink_metadata(out).is_ok() {
         bail!(
             "{}: file exists (use --force to overwrite it)",
             out.display()
         );
     }
-    if let Ok(mut c) = CHECKED.lock() {
-        c.push((out.to_path_buf(), force));
-    }
     Ok(())
-}
-
-/// Whether publishing `path` may replace an existing file: only when it was checked with
-/// `--force` (unchecked paths are replaced, as before this policy existed).
-fn may_replace(path: &Path) -> bool {
-    CHECKED
-        .lock()
-        .ok()
-        .and_then(|c| c.iter().rev().find(|(p, _)| p == path).map(|(_, f)| *f))
-        .unwrap_or(true)
 }
 
 fn same_file(a: &Path, b: &Path) -> bool {
@@ -71,10 +63,24 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same directory and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    atomically(path, |tmp| {
-        std::fs::write(tmp, bytes).with_context(|| format!("could not write {}", path.display()))
+/// The CLI's wording of a publish failure (the `--force` hint where the target exists).
+fn published(r: Result<(), PublishError>) -> Result<()> {
+    match r {
+        Ok(()) => Ok(()),
+        Err(e) if e.is_exists() => bail!(
+            "{}: file exists (created while this command ran, or never checked; use --force \
+             to overwrite it)",
+            e.path().display()
+        ),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// Writes `bytes` to `path` atomically; an existing file is replaced only under `Force`.
+pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<()> {
+    atomically(path, overwrite, |tmp| {
+        std::fs::write(tmp, bytes)
+            .map_err(|e| anyhow::anyhow!("could not write {}: {e}", path.display()))
     })
 }
 
@@ -85,92 +91,50 @@ fn dir_of(path: &Path) -> &Path {
     }
 }
 
-/// A temporary path beside `path`, hidden, with `path`'s extension (writers and ffmpeg pick
-/// the format by it): `.frame.png.nerf-asset-1234-0.tmp.png`.
-fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let tmp = dir_of(path).join(format!(".{name}.nerf-asset-{}-{n}.tmp", std::process::id()));
-    match path.extension() {
-        Some(ext) => tmp.with_extension(format!("tmp.{}", ext.to_string_lossy())),
-        None => tmp,
-    }
-}
-
-/// A temporary file being written; removed on drop unless published.
+/// A temporary file being written for one output, with the [`Overwrite`] its publish will
+/// use; removed on drop unless published. The path ends in the target's extension (writers
+/// and ffmpeg pick the format by it).
 pub struct Temp {
+    /// `None` once published (so that drop only forgets what is left).
+    pending: Option<Pending>,
+    /// The path registered in `LIVE`.
     path: PathBuf,
-    target: PathBuf,
-    published: bool,
+    overwrite: Overwrite,
 }
 
 impl Temp {
-    /// Reserves a temporary path beside `target` (nothing is created yet).
-    pub fn new(target: &Path) -> Temp {
-        let path = temp_path(target);
+    /// Creates the temporary file beside `target` (empty).
+    pub fn new(target: &Path, overwrite: Overwrite) -> Result<Temp> {
+        let pending = Pending::new(target)?;
+        let path = pending.path().to_path_buf();
         if let Ok(mut l) = LIVE.lock() {
             l.push(path.clone());
         }
-        Temp {
+        Ok(Temp {
+            pending: Some(pending),
             path,
-            target: target.to_path_buf(),
-            published: false,
-        }
+            overwrite,
+        })
     }
 
     pub fn path(&self) -> &Path {
         &self.path
     }
 
-    /// fsyncs the temporary file, moves it onto the target (no-clobber unless `--force`
-    /// allowed replacing it) and fsyncs the directory.
+    /// Publishes the temporary file over the target (see `nerf_asset_publish::Pending`).
     pub fn publish(mut self) -> Result<()> {
-        let target = self.target.clone();
-        let file = std::fs::File::open(&self.path).with_context(|| {
-            format!(
-                "could not write {}: the temporary file is gone",
-                target.display()
-            )
-        })?;
-        file.sync_all()
-            .with_context(|| format!("could not write {}", target.display()))?;
-        drop(file);
-        if may_replace(&target) {
-            std::fs::rename(&self.path, &target)
-                .with_context(|| format!("could not write {}", target.display()))?;
-        } else {
-            match std::fs::hard_link(&self.path, &target) {
-                Ok(()) => {
-                    let _ = std::fs::remove_file(&self.path);
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => bail!(
-                    "{}: file exists (created while this command ran; use --force to overwrite it)",
-                    target.display()
-                ),
-                // Filesystems without hard links: the up-front check is all we have.
-                Err(_) => std::fs::rename(&self.path, &target)
-                    .with_context(|| format!("could not write {}", target.display()))?,
-            }
+        match self.pending.take() {
+            Some(p) => published(p.commit(self.overwrite)),
+            None => Ok(()),
         }
-        self.published = true;
-        forget_live(&self.path);
-        if let Ok(d) = std::fs::File::open(dir_of(&target)) {
-            // Makes the rename durable; not every filesystem supports it.
-            let _ = d.sync_all();
-        }
-        Ok(())
     }
 }
 
 impl Drop for Temp {
     fn drop(&mut self) {
-        if !self.published {
-            let _ = std::fs::remove_file(&self.path);
-            forget_live(&self.path);
-        }
+        // A pending file removes itself when dropped; this only forgets the name.
+        drop(self.pending.take());
+        forget_live(&self.path);
     }
 }
 
@@ -191,10 +155,14 @@ pub fn remove_live_temps() {
 }
 
 /// Runs `write` on a temporary path beside `path` (same extension), then publishes it over
-/// `path` (see [`Temp::publish`]); the temporary file is removed when `write` fails, when
+/// `path` as `overwrite` allows; the temporary file is removed when `write` fails, when
 /// Ctrl-C was pressed meanwhile, or when publishing fails.
-pub fn atomically<T>(path: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
-    let tmp = Temp::new(path);
+pub fn atomically<T>(
+    path: &Path,
+    overwrite: Overwrite,
+    write: impl FnOnce(&Path) -> Result<T>,
+) -> Result<T> {
+    let tmp = Temp::new(path, overwrite)?;
     let v = write(tmp.path())?;
     crate::cancel::check()?;
     tmp.publish()?;
@@ -204,17 +172,25 @@ pub fn atomically<T>(path: &Path, write: impl FnOnce(&Path) -> Result<T>) -> Res
 /// Outputs written to temporary files and published together at the end (turntable frames:
 /// an interrupted or failed turntable leaves no frames at all). Dropped unpublished, it
 /// removes its temporary files.
-#[derive(Default)]
 pub struct Staged {
     files: Vec<Temp>,
+    overwrite: Overwrite,
 }
 
 impl Staged {
+    /// Nothing staged yet; every file will be published as `overwrite` allows.
+    pub fn new(overwrite: Overwrite) -> Staged {
+        Staged {
+            files: Vec::new(),
+            overwrite,
+        }
+    }
+
     /// Writes `bytes` to a temporary file for `path`.
     pub fn write(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
-        let tmp = Temp::new(path);
+        let tmp = Temp::new(path, self.overwrite)?;
         std::fs::write(tmp.path(), bytes)
-            .with_context(|| format!("could not write {}", path.display()))?;
+            .map_err(|e| anyhow::anyhow!("could not write {}: {e}", path.display()))?;
         self.files.push(tmp);
         Ok(())
     }
@@ -258,10 +234,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let a = dir.path().join("a.gltf");
         std::fs::write(&a, b"x").unwrap();
-        assert!(check_writable(&a, &[&a], true).is_err());
-        assert!(check_writable(&a, &[], false).is_err());
-        assert!(check_writable(&a, &[], true).is_ok());
-        assert!(check_writable(&dir.path().join("b.glb"), &[&a], false).is_ok());
+        assert!(check_writable(&a, &[&a], Overwrite::Force).is_err());
+        assert!(check_writable(&a, &[], Overwrite::Never).is_err());
+        assert!(check_writable(&a, &[], Overwrite::Force).is_ok());
+        assert!(check_writable(&dir.path().join("b.glb"), &[&a], Overwrite::Never).is_ok());
     }
 
     #[test]
@@ -269,15 +245,14 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let a = dir.path().join("keep.png");
         std::fs::write(&a, b"old").unwrap();
-        check_writable(&a, &[], true).unwrap();
-        let r: Result<()> = atomically(&a, |tmp| {
+        let r: Result<()> = atomically(&a, Overwrite::Force, |tmp| {
             std::fs::write(tmp, b"half")?;
             bail!("late failure")
         });
         assert!(r.is_err());
         assert_eq!(std::fs::read(&a).unwrap(), b"old");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
-        write_atomic(&a, b"new").unwrap();
+        write_atomic(&a, b"new", Overwrite::Force).unwrap();
         assert_eq!(std::fs::read(&a).unwrap(), b"new");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
@@ -286,8 +261,8 @@ mod tests {
     fn without_force_a_file_that_appeared_meanwhile_survives() {
         let dir = tempfile::tempdir().unwrap();
         let a = dir.path().join("race.gltf");
-        check_writable(&a, &[], false).unwrap();
-        let r = atomically(&a, |tmp| {
+        check_writable(&a, &[], Overwrite::Never).unwrap();
+        let r = atomically(&a, Overwrite::Never, |tmp| {
             std::fs::write(tmp, b"ours")?;
             // Another process creates the output while we write.
             std::fs::write(&a, b"theirs")?;
@@ -298,15 +273,33 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
+    // The bug of the global registration: a path no command checked was replaced.
+    #[test]
+    fn an_unchecked_path_is_never_replaced_without_force() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("never-checked.png");
+        std::fs::write(&a, b"old").unwrap();
+        let e = write_atomic(&a, b"new", Overwrite::Never).unwrap_err();
+        assert!(format!("{e:#}").contains("file exists"), "{e:#}");
+        assert_eq!(std::fs::read(&a).unwrap(), b"old");
+        let mut s = Staged::new(Overwrite::Never);
+        s.write(&a, b"new").unwrap();
+        assert!(s.publish().is_err());
+        assert_eq!(std::fs::read(&a).unwrap(), b"old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        write_atomic(&a, b"new", Overwrite::Force).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), b"new");
+    }
+
     #[test]
     fn staged_files_appear_together_or_not_at_all() {
         let dir = tempfile::tempdir().unwrap();
-        let mut s = Staged::default();
+        let mut s = Staged::new(Overwrite::Never);
         s.write(&dir.path().join("f0.png"), b"0").unwrap();
         s.write(&dir.path().join("f1.png"), b"1").unwrap();
         drop(s);
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
-        let mut s = Staged::default();
+        let mut s = Staged::new(Overwrite::Never);
         s.write(&dir.path().join("f0.png"), b"0").unwrap();
         s.write(&dir.path().join("f1.png"), b"1").unwrap();
         s.publish().unwrap();

@@ -1114,6 +1114,14 @@ fn every_writing_command_takes_dash_o_and_output() {
         let r = run(&a);
         assert_eq!(r.code, 0, "{a:?}: {}", r.stderr);
         assert!(Path::new(out).exists(), "{a:?} wrote nothing at {out}");
+        // Every file output survives a second run without --force, byte for byte (compare's
+        // output is a report directory, the latest run's evidence, replaced each run).
+        if command != "compare" {
+            let before = std::fs::read(out).unwrap();
+            let r = run(&a);
+            assert_one_line_failure(&r, 2, "--force");
+            assert_eq!(std::fs::read(out).unwrap(), before, "{a:?} replaced {out}");
+        }
     }
     assert!(dir.path().join("cmp/report.json").is_file());
     let synth_out = d("s.gltf");
@@ -1127,6 +1135,10 @@ fn every_writing_command_takes_dash_o_and_output() {
     ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert!(Path::new(&synth_out).exists());
+    let before = std::fs::read(&synth_out).unwrap();
+    let r = run(["synth", "sphere", "-o", &synth_out, "--backend", "cpu"]);
+    assert_one_line_failure(&r, 2, "--force");
+    assert_eq!(std::fs::read(&synth_out).unwrap(), before);
     assert!(run(["synth", "--help"]).stdout.contains("-o, --output"));
 }
 
@@ -1465,8 +1477,12 @@ fn query_writes_named_columns_and_an_npz_of_named_arrays() {
 
 /// With a python3 that has numpy (not required: skipped loudly without), `np.load` gives a
 /// dict with the same names and shapes.
+/// numpy reads the `.npz` as the arrays written. With `NERF_ASSET_PYTHON` set (`cargo xtask
+/// test` sets it to the Python stage's venv) any failure fails the test; without it a
+/// `python3` lacking numpy skips, saying so.
 fn python_reads_the_npz(path: &Path, arrays: &[(String, Vec<u64>, Vec<f32>)]) {
-    let python = std::env::var("NERF_ASSET_PYTHON").unwrap_or_else(|_| "python3".into());
+    let required = std::env::var("NERF_ASSET_PYTHON").ok();
+    let python = required.clone().unwrap_or_else(|| "python3".into());
     let script = "import sys, numpy as np\n\
         z = np.load(sys.argv[1])\n\
         d = dict(z)\n\
@@ -1491,6 +1507,13 @@ fn python_reads_the_npz(path: &Path, arrays: &[(String, Vec<u64>, Vec<f32>)]) {
             let sigma: f64 = lines.next().unwrap().parse().unwrap();
             assert_eq!(sigma as f32, arrays[3].2[1]);
         }
+        Ok(o) if required.is_some() => panic!(
+            "NERF_ASSET_PYTHON={python}: numpy could not read {} ({}): {}",
+            path.display(),
+            o.status,
+            String::from_utf8_lossy(&o.stderr).trim()
+        ),
+        Err(e) if required.is_some() => panic!("NERF_ASSET_PYTHON={python}: could not run: {e}"),
         _ => eprintln!("SKIPPED the numpy check of query's .npz: {python} with numpy not found (set NERF_ASSET_PYTHON)"),
     }
 }

@@ -5,7 +5,7 @@
 //! `node scripts/khronos_validate.js DIR/asset.gltf DIR/asset.glb` (needs `npm install gltf-validator`).
 use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::payload::le;
-use nerf_asset_format::Document;
+use nerf_asset_format::{Document, Overwrite};
 fn main() {
     let dir = std::path::PathBuf::from(std::env::args().nth(1).unwrap());
     let full = std::env::args().nth(2).is_some();
@@ -34,6 +34,8 @@ fn main() {
         w("mesh_faces", le::from_i32(&m.faces));
     }
     let doc = Document::from_asset(a);
-    doc.write_path(dir.join("asset.gltf")).unwrap();
-    doc.write_path(dir.join("asset.glb")).unwrap();
+    doc.write_path(dir.join("asset.gltf"), Overwrite::Force)
+        .unwrap();
+    doc.write_path(dir.join("asset.glb"), Overwrite::Force)
+        .unwrap();
 }

@@ -27,6 +27,9 @@ pub enum FormatError {
         #[source]
         source: std::io::Error,
     },
+    /// Publishing the written file failed (it exists and was kept, or an I/O step failed).
+    #[error(transparent)]
+    Publish(#[from] nerf_asset_publish::PublishError),
     /// The document cannot be written (a node index that does not exist, a file too large
     /// for GLB, an unsupported output extension, ...).
     #[error("{}{message}", file.as_ref().map(|f| format!("{}: ", f.display())).unwrap_or_default())]
@@ -84,7 +87,7 @@ impl FormatError {
             FormatError::Invalid { file, .. }
             | FormatError::LimitExceeded { file, .. }
             | FormatError::Write { file, .. } => *file = Some(path),
-            FormatError::Io { .. } => {}
+            FormatError::Io { .. } | FormatError::Publish(_) => {}
         }
         self
     }

@@ -36,6 +36,8 @@ pub use error::FormatError;
 pub use fields::{field_list, Element, FieldKind, FieldSpec};
 pub use limits::Limits;
 pub use mlp::WeightLayout;
+/// Whether [`Document::write_path`] may replace an existing file (the one publish API's).
+pub use nerf_asset_publish::Overwrite;
 pub use problem::{Code, Problem, Report, Severity};
 pub use validate::validate_asset;
 pub use write::GENERATOR;

@@ -7,10 +7,10 @@ use crate::document::{AssetNode, Document, NodeTransform};
 use crate::error::FormatError;
 use crate::payload::{self, le};
 use crate::validate::validate_asset;
+use nerf_asset_publish::Overwrite;
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 use std::borrow::Cow;
-use std::io::Write;
 use std::path::Path;
 
 /// The generator string the writer puts in `asset.generator`.
@@ -365,42 +365,30 @@ impl Document {
             .map_err(|e| FormatError::write(format!("cannot write glb: {e}")))
     }
 
-    /// Writes `.gltf` or `.glb` by the path's extension, atomically (a temporary file in the
-    /// same directory, renamed over the target).
-    pub fn write_path(&self, path: impl AsRef<Path>) -> Result<(), FormatError> {
+    /// The bytes of `.gltf` or `.glb` by the path's extension (what [`Document::write_path`]
+    /// writes; for callers that publish the file themselves).
+    pub fn to_bytes_for(&self, path: impl AsRef<Path>) -> Result<Vec<u8>, FormatError> {
         let path = path.as_ref();
-        let bytes = match crate::document::glb_hint(path) {
+        match crate::document::glb_hint(path) {
             Some(true) => self.to_glb_bytes(),
             Some(false) => self.to_gltf_bytes(),
             None => Err(FormatError::write(
                 "unsupported output extension, expected .gltf or .glb",
             )),
         }
-        .map_err(|e| e.with_file(path.to_path_buf()))?;
-        let io_err = |source| FormatError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        let mut builder = tempfile::Builder::new();
-        builder.prefix(".nerf-asset-").suffix(".tmp");
-        // A temp file is private (0600); the result gets the usual 0644, or the permissions
-        // of the file it replaces.
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            let perms = std::fs::metadata(path)
-                .map(|m| m.permissions())
-                .unwrap_or_else(|_| std::fs::Permissions::from_mode(0o644));
-            builder.permissions(perms);
-        }
-        let mut tmp = builder.tempfile_in(dir).map_err(io_err)?;
-        tmp.write_all(&bytes).map_err(io_err)?;
-        tmp.as_file().sync_all().map_err(io_err)?;
-        tmp.persist(path).map_err(|e| io_err(e.error))?;
+        .map_err(|e| e.with_file(path.to_path_buf()))
+    }
+
+    /// Writes `.gltf` or `.glb` by the path's extension through the one publish API
+    /// (atomic; an existing file is replaced only under [`Overwrite::Force`]).
+    pub fn write_path(
+        &self,
+        path: impl AsRef<Path>,
+        overwrite: Overwrite,
+    ) -> Result<(), FormatError> {
+        let path = path.as_ref();
+        let bytes = self.to_bytes_for(path)?;
+        nerf_asset_publish::publish_bytes(path, &bytes, overwrite)?;
         Ok(())
     }
 }

@@ -1,60 +1,30 @@
-//! Writing files from Python (`Asset.save`, `save_png`): each written beside the target and
-//! renamed into place, keeping an existing file unless asked to replace it.
+//! Writing files from Python (`Asset.save`, `save_png`) through the one publish API: atomic,
+//! and an existing file is kept unless `overwrite=True` (decided at the publish itself, so a
+//! file that appears meanwhile is kept too).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nerf_asset::format::Document;
 use nerf_asset::Error;
+use nerf_asset_publish::{publish_bytes, Overwrite, PublishError};
 
 /// Writes the document, `.gltf` or `.glb` by the extension of `path`.
 pub fn save(doc: &Document, path: &Path, overwrite: bool) -> Result<(), Error> {
-    publish(path, overwrite, |tmp| Ok(doc.write_path(tmp)?))
+    let bytes = doc.to_bytes_for(path)?;
+    write_file(path, &bytes, overwrite)
 }
 
 /// Writes `bytes` to `path`.
 pub fn write_file(path: &Path, bytes: &[u8], overwrite: bool) -> Result<(), Error> {
-    publish(path, overwrite, |tmp| {
-        std::fs::write(tmp, bytes).map_err(|source| Error::Io {
-            path: tmp.to_path_buf(),
-            source,
-        })
-    })
-}
-
-fn publish(
-    path: &Path,
-    overwrite: bool,
-    write: impl FnOnce(&Path) -> Result<(), Error>,
-) -> Result<(), Error> {
-    let file_err = |message: &str| Error::File {
-        path: path.to_path_buf(),
-        message: message.into(),
-    };
-    if path.exists() && !overwrite {
-        return Err(file_err("exists; pass overwrite=True to replace it"));
-    }
-    let tmp = temp_path(path).ok_or_else(|| file_err("is not a file name"))?;
-    let result = write(&tmp).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|source| Error::Io {
+    publish_bytes(path, bytes, Overwrite::from_force(overwrite)).map_err(|e| {
+        let message = match &e {
+            PublishError::Exists { .. } => "exists; pass overwrite=True to replace it".to_string(),
+            PublishError::NotAFile { .. } => "is not a file name".to_string(),
+            PublishError::Io { step, source, .. } => format!("could not {step}: {source}"),
+        };
+        Error::File {
             path: path.to_path_buf(),
-            source,
-        })
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
-
-/// `.NAME.PID-N.tmp.EXT` beside `path`: hidden, unique per process and call, and ending in the target's
-/// extension so the document writer still picks .gltf or .glb.
-fn temp_path(path: &Path) -> Option<PathBuf> {
-    let name = path.file_name()?.to_string_lossy();
-    let ext = path
-        .extension()
-        .map(|e| format!(".{}", e.to_string_lossy()))
-        .unwrap_or_default();
-    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    Some(path.with_file_name(format!(".{name}.{}-{n}.tmp{ext}", std::process::id())))
+            message,
+        }
+    })
 }

@@ -60,8 +60,10 @@ def test_bake_and_save_round_trip(tmp_path, cli):
     assert node["distance_grid"]["shape"] == [8, 8, 8]
     out = tmp_path / "baked.glb"
     baked.save(out)
+    out.write_bytes(b"precious")
     with pytest.raises(nerf_asset.FormatError, match="exists"):
         baked.save(out)
+    assert out.read_bytes() == b"precious"
     baked.save(out, overwrite=True)
     # The CLI bakes the same grids.
     cli("bake", path, "-o", tmp_path / "cli.glb", "--density-shape", "16", "--distance-shape", "8", "--backend", "cpu")

@@ -64,5 +64,7 @@ def test_render_rejects_bad_arguments(tmp_path):
         asset.render(8, 8, background=(2.0, 0.0, 0.0))
     img = asset.render(8, 8, backend="cpu")
     nerf_asset.save_png(tmp_path / "a.png", img)
+    (tmp_path / "a.png").write_bytes(b"precious")
     with pytest.raises(nerf_asset.FormatError, match="exists"):
         nerf_asset.save_png(tmp_path / "a.png", img)
+    assert (tmp_path / "a.png").read_bytes() == b"precious"

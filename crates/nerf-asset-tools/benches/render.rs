@@ -32,7 +32,7 @@ fn cached_sphere(cpu: &Cpu) -> Asset {
     eprintln!("synthesized the full-size sphere in {:.1?}", t.elapsed());
     std::fs::create_dir_all(&dir).expect("create target/bench");
     Document::from_asset(asset.clone())
-        .write_path(&path)
+        .write_path(&path, nerf_asset_format::Overwrite::Force)
         .expect("cache the sphere");
     asset
 }

@@ -20,6 +20,7 @@ use serde::Serialize;
 use crate::bake::quantize_density;
 use crate::images::{write_comparison, FloatImage};
 use crate::ToolsError;
+use nerf_asset_publish::Overwrite;
 
 /// What to compare and where to write.
 #[derive(Debug, Clone)]
@@ -632,13 +633,14 @@ pub fn compare_files<A: Backend, B: Backend>(
             source,
         })?;
         let p = out.join("report.json");
-        // Atomic (temporary file, fsync, rename): a failed run never leaves half a report.
-        crate::images::write_atomic(&p, report.to_json().as_bytes()).map_err(|e| {
-            ToolsError::Io {
+        // Atomic (temporary file, fsync, rename): a failed run never leaves half a report;
+        // the report directory holds the latest run's, so it is replaced.
+        crate::images::write_atomic(&p, report.to_json().as_bytes(), Overwrite::Force).map_err(
+            |e| ToolsError::Io {
                 path: p.display().to_string(),
                 source: std::io::Error::other(e.to_string()),
-            }
-        })?;
+            },
+        )?;
     }
     Ok(report)
 }

@@ -6,8 +6,9 @@
 //! left, `channels` values per pixel. Files are written atomically (temporary file + rename) so
 //! an interrupted run never leaves a truncated image under the requested name.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
+
+use nerf_asset_publish::Overwrite;
 
 /// Errors from encoding or writing images.
 #[derive(Debug, thiserror::Error)]
@@ -18,6 +19,8 @@ pub enum ImageError {
         #[source]
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Publish(#[from] nerf_asset_publish::PublishError),
     #[error("png encoding failed: {0}")]
     Png(#[from] png::EncodingError),
     #[error(transparent)]
@@ -87,38 +90,20 @@ pub fn encode_png_rgb8(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, I
     Ok(out)
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same directory, then rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ImageError> {
-    let io = |source| ImageError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".nerf-asset-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(io)?;
-    tmp.write_all(bytes).map_err(io)?;
-    tmp.as_file().sync_all().map_err(io)?;
-    // tempfile creates 0600 files; an output should get the usual permissions.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644))
-            .map_err(io)?;
-    }
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+/// Writes `bytes` to `path` through the one publish API (atomic, usual permissions); an
+/// existing file is replaced only under [`Overwrite::Force`].
+pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<(), ImageError> {
+    Ok(nerf_asset_publish::publish_bytes(path, bytes, overwrite)?)
 }
 
-/// Encodes and writes a PNG atomically.
-pub fn write_png(path: &Path, img: FloatImage<'_>, depth: BitDepth) -> Result<(), ImageError> {
-    write_atomic(path, &encode_png(img, depth)?)
+/// Encodes and writes a PNG atomically (see [`write_atomic`]).
+pub fn write_png(
+    path: &Path,
+    img: FloatImage<'_>,
+    depth: BitDepth,
+    overwrite: Overwrite,
+) -> Result<(), ImageError> {
+    write_atomic(path, &encode_png(img, depth)?, overwrite)
 }
 
 /// Drops the alpha channel of an RGBA buffer.
@@ -258,8 +243,10 @@ pub fn write_comparison(
         difference: dir.join(format!("{case}-difference.png")),
     };
     let diff = abs_difference(actual, expected)?;
-    write_png(&files.actual, actual, BitDepth::Eight)?;
-    write_png(&files.expected, expected, BitDepth::Eight)?;
+    // A comparison's files are the latest run's evidence: each run replaces the last.
+    let force = Overwrite::Force;
+    write_png(&files.actual, actual, BitDepth::Eight, force)?;
+    write_png(&files.expected, expected, BitDepth::Eight, force)?;
     write_atomic(
         &files.difference,
         &encode_png_rgb8(
@@ -267,6 +254,7 @@ pub fn write_comparison(
             actual.height,
             &heatmap_rgb8(&diff, full_scale),
         )?,
+        force,
     )?;
     Ok(files)
 }
@@ -386,6 +374,26 @@ mod tests {
         let (_, heat, _) = decode(&std::fs::read(&files.difference).unwrap());
         assert_eq!(&heat[0..3], &[0, 0, 0]);
         assert_eq!(&heat[3..6], &[255, 255, 255]);
+    }
+
+    #[test]
+    fn an_existing_image_survives_unless_forced() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("keep.png");
+        std::fs::write(&p, b"precious").unwrap();
+        let data = [0.25f32; 3];
+        let img = FloatImage {
+            width: 1,
+            height: 1,
+            channels: 3,
+            data: &data,
+        };
+        let e = write_png(&p, img, BitDepth::Eight, Overwrite::Never).unwrap_err();
+        assert!(e.to_string().contains("keep.png"), "{e}");
+        assert_eq!(std::fs::read(&p).unwrap(), b"precious");
+        write_png(&p, img, BitDepth::Eight, Overwrite::Force).unwrap();
+        assert_eq!(&std::fs::read(&p).unwrap()[1..4], b"PNG");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
     #[test]

@@ -8,7 +8,7 @@ fn main() -> Result<(), nerf_asset::Error> {
     let mut scene = engine.prepare(file.asset(), &Default::default())?;
     // Render the asset's default view and save it.
     let image = scene.render_default(256, 256)?;
-    nerf_asset::save_png(&image, "two-spheres-256.png")?;
+    nerf_asset::save_png(&image, "two-spheres-256.png", nerf_asset::Overwrite::Force)?;
     // Query the network: named, point-major arrays (sigma, diffuse, color, ...).
     let q = scene.query(&[glam::Vec3::ZERO], Some(&[glam::Vec3::Z]))?;
     println!("sigma {:?}, color {:?}", q.sigma, q.color);

@@ -11,7 +11,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let file = nerf_asset::open(&path)?;
     let mut scene = Engine::cpu().prepare(file.asset(), &Default::default())?;
     let image = scene.render_default(512, 512)?;
-    nerf_asset::save_png(&image, &out)?;
+    nerf_asset::save_png(&image, &out, nerf_asset::Overwrite::Force)?;
     println!(
         "wrote {out} ({} samples evaluated)",
         image.stats.samples_evaluated

@@ -19,7 +19,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("{}: {}", engine.name(), engine.note());
     let mut scene = engine.prepare(file.asset(), &Default::default())?;
     let image = scene.render_default(256, 256)?;
-    nerf_asset::save_png(&image, &out)?;
+    nerf_asset::save_png(&image, &out, nerf_asset::Overwrite::Force)?;
     println!("wrote {out}: {:?} on {}", image.stats, scene.name());
     Ok(())
 }

@@ -108,7 +108,7 @@ pub use nerf_asset_core::{
     Conventions, CoreError, Image, Model, OrbitParams, ProgressFn, QueryOutput, RenderOptions,
     RenderStats,
 };
-pub use nerf_asset_format::{FormatError, Limits};
+pub use nerf_asset_format::{FormatError, Limits, Overwrite};
 pub use orbit::{CameraRanges, UNCLAMPED_ELEV_LIMIT};
 pub use png::{
     encode_png, encode_png_with, quantize16, quantize8, save_png, BitDepth, FloatImage,

@@ -2,10 +2,10 @@
 //! 8 or 16-bit, an sRGB chunk, SEMANTICS.md section 11 quantization (`round(255 v)` of the
 //! clamped value, NaN becoming 0).
 
-use std::io::Write;
 use std::path::Path;
 
 use nerf_asset_core::Image;
+use nerf_asset_format::{FormatError, Overwrite};
 
 use crate::Error;
 
@@ -170,28 +170,14 @@ pub fn encode_png_with(
     Ok(out)
 }
 
-/// Writes `image` to `path` as an 8-bit RGBA PNG (what `nerf-asset render --alpha` writes).
-/// The file is written beside its destination and renamed into place when complete, so a
-/// failure never leaves a partial PNG; an existing file is replaced.
-pub fn save_png(image: &Image, path: impl AsRef<Path>) -> Result<(), Error> {
+/// Writes `image` to `path` as an 8-bit RGBA PNG (what `nerf-asset render --alpha` writes)
+/// through the one publish API: atomic (a failure never leaves a partial PNG), with the usual
+/// permissions, and an existing file is replaced only under [`Overwrite::Force`].
+pub fn save_png(image: &Image, path: impl AsRef<Path>, overwrite: Overwrite) -> Result<(), Error> {
     let path = path.as_ref();
     let bytes = encode_png(FloatImage::rgba(image), BitDepth::Eight)?;
-    let io = |source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".nerf-asset-")
-        .suffix(".png.tmp")
-        .tempfile_in(dir)
-        .map_err(io)?;
-    tmp.write_all(&bytes).map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    nerf_asset_publish::publish_bytes(path, &bytes, overwrite)
+        .map_err(|e| Error::Format(FormatError::Publish(e)))
 }
 
 #[cfg(test)]
@@ -206,6 +192,33 @@ mod tests {
         let info = reader.next_frame(&mut buf).unwrap();
         buf.truncate(info.buffer_size());
         buf
+    }
+
+    #[test]
+    fn save_png_keeps_an_existing_file_unless_forced() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.png");
+        std::fs::write(&path, b"precious").unwrap();
+        let image = Image {
+            width: 2,
+            height: 1,
+            rgba: vec![0.5; 8],
+            depth: None,
+            stats: Default::default(),
+        };
+        let e = save_png(&image, &path, Overwrite::Never).unwrap_err();
+        assert!(
+            e.to_string().contains("a.png") && e.to_string().contains("exists"),
+            "{e}"
+        );
+        assert_eq!(std::fs::read(&path).unwrap(), b"precious");
+        save_png(&image, &path, Overwrite::Force).unwrap();
+        assert_eq!(&std::fs::read(&path).unwrap()[1..4], b"PNG");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "no temp left"
+        );
     }
 
     #[test]

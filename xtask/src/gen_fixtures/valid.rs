@@ -173,7 +173,8 @@ pub fn write_full(root: &Path) -> Result<()> {
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let path = dir.join("random-full.gltf");
     let doc = Document::from_asset(example_asset(&ExampleShape::full(), 7, true));
-    doc.write_path(&path)
+    // Regenerated on request under target/: replacing the last one is the point.
+    doc.write_path(&path, nerf_asset_format::Overwrite::Force)
         .with_context(|| format!("writing {}", path.display()))?;
     let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
     println!(

@@ -60,7 +60,8 @@ pub fn parse_shape(s: &str) -> std::result::Result<[usize; 3], String> {
 pub fn run(args: &Args) -> Result<Status> {
     let start = Instant::now();
     output::require_gltf(&args.output)?;
-    output::check_writable(&args.output, &[&args.input], args.force)?;
+    let overwrite = output::Overwrite::from_force(args.force);
+    output::check_writable(&args.output, &[&args.input], overwrite)?;
     let conventions = args.compute.conventions()?;
     let file = common::open(&args.input)?;
     let index = file.node_position(args.node)?;
@@ -87,7 +88,7 @@ pub fn run(args: &Args) -> Result<Status> {
         .with_context(|| format!("{}: node {node_index}", args.input.display()))?;
     bar.finish_and_clear();
     doc.nodes[index].asset = asset;
-    output::atomically(&args.output, |tmp| Ok(doc.write_path(tmp)?))?;
+    output::write_atomic(&args.output, &doc.to_bytes_for(&args.output)?, overwrite)?;
     let nodes: usize = report.density_shape.iter().product();
     println!(
         "wrote {}: density {:?} (density_max {}, q_tau {}, {} occupied nodes) in {} ({}nodes/s), distance {:?} (distance_max {}) in {}; {} total on {}",

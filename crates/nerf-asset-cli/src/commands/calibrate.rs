@@ -57,8 +57,9 @@ pub fn run(args: &Args) -> Result<Status> {
     if args.samples < 2 {
         anyhow::bail!("--sampled-nodes: must be at least 2");
     }
+    let overwrite = output::Overwrite::from_force(args.force);
     if let Some(c) = &args.write_conventions {
-        output::check_writable(c, &[&args.file], args.force)?;
+        output::check_writable(c, &[&args.file], overwrite)?;
     }
     // `--conventions` supplies the choices calibration cannot recover (view encoding, colour mode, bbox order).
     let base = args.compute.conventions()?;
@@ -119,7 +120,7 @@ pub fn run(args: &Args) -> Result<Status> {
     if let Some(c) = &args.write_conventions {
         let mut text = cal.winner.to_json_pretty();
         text.push('\n');
-        output::write_atomic(c, text.as_bytes())?;
+        output::write_atomic(c, text.as_bytes(), overwrite)?;
         eprintln!("wrote {} (use it with --conventions)", c.display());
     }
     Ok(Status::Success)

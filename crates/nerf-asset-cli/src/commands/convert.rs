@@ -46,9 +46,10 @@ pub fn run(args: &Args) -> Result<Status> {
     let out = args.output()?;
     output::require_gltf(out)?;
     let ext = output::extension(out)?;
-    output::check_writable(out, &[&args.input], args.force)?;
+    let overwrite = output::Overwrite::from_force(args.force);
+    output::check_writable(out, &[&args.input], overwrite)?;
     let document = common::open(&args.input)?.document;
-    output::atomically(out, |tmp| Ok(document.write_path(tmp)?))?;
+    output::write_atomic(out, &document.to_bytes_for(out)?, overwrite)?;
     let size = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
     println!(
         "wrote {} ({ext}, {}, {} node{}) in {}",

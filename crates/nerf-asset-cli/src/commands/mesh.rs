@@ -40,7 +40,8 @@ pub fn run(args: &Args) -> Result<Status> {
             args.output.display()
         );
     }
-    output::check_writable(&args.output, &[&args.file], args.force)?;
+    let overwrite = output::Overwrite::from_force(args.force);
+    output::check_writable(&args.output, &[&args.file], overwrite)?;
     let up = match args.up.as_deref() {
         Some("y") => Some(Up::Y),
         Some(_) => Some(Up::Z),
@@ -56,7 +57,7 @@ pub fn run(args: &Args) -> Result<Status> {
             doc.nodes[index].node_index
         )
     })?;
-    let format = output::atomically(&args.output, |tmp| {
+    let format = output::atomically(&args.output, overwrite, |tmp| {
         Ok(mesh::write_output(doc, index, &tri, tmp, up)?)
     })?;
     println!(

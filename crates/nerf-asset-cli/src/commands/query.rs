@@ -77,7 +77,8 @@ pub fn run(args: &Args) -> Result<Status> {
     if let Some(d) = &args.dirs {
         inputs.push(d);
     }
-    output::check_writable(&args.out, &inputs, args.force)?;
+    let overwrite = output::Overwrite::from_force(args.force);
+    output::check_writable(&args.out, &inputs, overwrite)?;
     let conventions = args.compute.conventions()?;
     let file = common::open(&args.file)?;
     let node = file.node(args.node)?;
@@ -86,7 +87,7 @@ pub fn run(args: &Args) -> Result<Status> {
     let mut engine = args.compute.engine()?;
     let bar = progress::spinner("query");
     // Under `auto` a device fault reruns the query on the cpu into the same temporary file.
-    let summary = output::atomically(&args.out, |tmp| {
+    let summary = output::atomically(&args.out, overwrite, |tmp| {
         Ok(engine.run(|b| {
             let prepared = b.prepare(&model)?;
             query_io::run_query(

@@ -46,7 +46,8 @@ pub fn run(args: &Args) -> Result<Status> {
             mesh::MAX_RESOLUTION
         );
     }
-    output::check_writable(&args.output, &[&args.file], args.force)?;
+    let overwrite = output::Overwrite::from_force(args.force);
+    output::check_writable(&args.output, &[&args.file], overwrite)?;
     let conventions = args.compute.conventions()?;
     let file = common::open(&args.file)?;
     let index = file.node_position(args.node)?;
@@ -75,10 +76,10 @@ pub fn run(args: &Args) -> Result<Status> {
     bar.finish_and_clear();
     match format {
         MeshFormat::Gltf | MeshFormat::Glb => {
-            output::atomically(&args.output, |tmp| Ok(doc.write_path(tmp)?))?
+            output::write_atomic(&args.output, &doc.to_bytes_for(&args.output)?, overwrite)?
         }
         MeshFormat::Obj | MeshFormat::Ply => {
-            output::atomically(&args.output, |tmp| {
+            output::atomically(&args.output, overwrite, |tmp| {
                 Ok(mesh::write_output(&doc, index, &tri, tmp, None)?)
             })?;
         }

@@ -129,8 +129,9 @@ pub fn run(args: &Args) -> Result<Status> {
             .map(|i| frame_path(&args.output, i))
             .collect::<Result<_>>()?;
     }
+    let overwrite = output::Overwrite::from_force(args.force);
     for o in &outputs {
-        output::check_writable(o, &[&args.file], args.force)?;
+        output::check_writable(o, &[&args.file], overwrite)?;
     }
     if matches!(sink, Sink::Mp4) {
         turntable::ensure_ffmpeg().map_err(anyhow::Error::msg)?;
@@ -199,7 +200,7 @@ pub fn run(args: &Args) -> Result<Status> {
     let mut render_time = Duration::ZERO;
     let mut warned = false;
     // PNG outputs (frame, depth, numbered frames) appear together at the end, or not at all.
-    let mut staged = output::Staged::default();
+    let mut staged = output::Staged::new(overwrite);
     for (i, azim) in azimuths.iter().enumerate() {
         if let Some(a) = azim {
             request = turntable::frame_request(&request, *a);
@@ -238,7 +239,7 @@ pub fn run(args: &Args) -> Result<Status> {
                 let (enc, _) = match &mut mp4 {
                     Some(e) => e,
                     None => {
-                        let tmp = output::Temp::new(&args.output);
+                        let tmp = output::Temp::new(&args.output, overwrite)?;
                         let enc = Mp4Writer::start(
                             tmp.path(),
                             args.shot.width,
@@ -276,7 +277,7 @@ pub fn run(args: &Args) -> Result<Status> {
         Sink::Gif => {
             let delay = turntable::gif_delay(args.fps);
             let bytes = images::encode_gif(args.shot.width, args.shot.height, &gif_frames, delay)?;
-            output::write_atomic(&args.output, &bytes)?;
+            output::write_atomic(&args.output, &bytes, overwrite)?;
         }
         Sink::Mp4 => {
             if let Some((enc, tmp)) = mp4 {

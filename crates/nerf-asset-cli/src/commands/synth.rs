@@ -65,7 +65,8 @@ pub fn run(args: &Args) -> Result<Status> {
     let start = Instant::now();
     let kind = SynthKind::from(args.kind);
     output::require_gltf(&args.output)?;
-    output::check_writable(&args.output, &[], args.force)?;
+    let overwrite = output::Overwrite::from_force(args.force);
+    output::check_writable(&args.output, &[], overwrite)?;
     let spec = SynthSpec::new(kind, args.full)
         .with_seed(args.seed)
         .with_conventions(args.compute.conventions()?);
@@ -75,7 +76,7 @@ pub fn run(args: &Args) -> Result<Status> {
     let (asset, report) = engine.run(|b| synth::synthesize(b, &spec, &mut on_progress))?;
     bar.finish_and_clear();
     let doc = Document::from_asset(asset);
-    output::atomically(&args.output, |tmp| Ok(doc.write_path(tmp)?))?;
+    output::write_atomic(&args.output, &doc.to_bytes_for(&args.output)?, overwrite)?;
     let size = std::fs::metadata(&args.output)
         .map(|m| m.len())
         .unwrap_or(0);

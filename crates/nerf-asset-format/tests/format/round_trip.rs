@@ -1,7 +1,7 @@
 //! Read -> write -> read is lossless for every field and every unknown key.
 
 use nerf_asset_format::example::{example_asset, ExampleShape};
-use nerf_asset_format::{Asset, Document, Limits, NodeTransform};
+use nerf_asset_format::{Asset, Document, Limits, NodeTransform, Overwrite};
 use proptest::prelude::*;
 use serde_json::json;
 
@@ -208,13 +208,23 @@ fn write_path_is_atomic_and_chooses_by_extension() {
     let doc = Document::from_asset(example_asset(&ExampleShape::small(), 1, false));
     for name in ["a.gltf", "a.glb"] {
         let p = dir.path().join(name);
-        doc.write_path(&p).unwrap();
+        doc.write_path(&p, Overwrite::Never).unwrap();
         let bytes = std::fs::read(&p).unwrap();
         assert_eq!(bytes.starts_with(b"glTF"), name.ends_with(".glb"));
         Document::from_path(&p, &Limits::default()).unwrap();
+        // An existing file survives without Force, and is replaced with it.
+        let err = doc.write_path(&p, Overwrite::Never).unwrap_err();
+        assert!(
+            err.to_string().contains(name) && err.to_string().contains("exists"),
+            "{err}"
+        );
+        assert_eq!(std::fs::read(&p).unwrap(), bytes);
+        std::fs::write(&p, b"old").unwrap();
+        doc.write_path(&p, Overwrite::Force).unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), bytes);
     }
     let err = doc
-        .write_path(dir.path().join("a.obj"))
+        .write_path(dir.path().join("a.obj"), Overwrite::Never)
         .unwrap_err()
         .to_string();
     assert!(err.contains("a.obj") && err.contains(".gltf"), "{err}");

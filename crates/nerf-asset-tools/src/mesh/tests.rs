@@ -360,7 +360,8 @@ fn mesh_fields_round_trip_through_the_format_crate() {
     let dir = tempfile::tempdir().unwrap();
     for name in ["asset.gltf", "asset.glb"] {
         let path = dir.path().join(name);
-        doc.write_path(&path).unwrap();
+        doc.write_path(&path, nerf_asset_format::Overwrite::Never)
+            .unwrap();
         let loaded = nerf_asset_format::Document::from_path(&path, &Default::default()).unwrap();
         assert_eq!(stored_mesh(&loaded.document, 0).unwrap(), mesh, "{name}");
         assert_eq!(loaded.document.nodes[0].asset.mesh, doc.nodes[0].asset.mesh);
