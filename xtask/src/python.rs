@@ -31,6 +31,15 @@ pub fn stage(root: &Path, cli: Result<PathBuf>) -> (bool, String) {
     }
 }
 
+/// The stage's venv with its requirements (numpy included), made before `cargo test` so the
+/// CLI tests' numpy check of `query -o .npz` runs against it (`NERF_ASSET_PYTHON`).
+pub fn venv_python(root: &Path) -> Result<PathBuf> {
+    let dir = target_dir(root).join("py");
+    let python = ensure_venv(&dir)?;
+    ensure_requirements(&dir, &python)?;
+    Ok(python)
+}
+
 fn run(root: &Path, cli: &Path) -> Result<String> {
     let dir = target_dir(root).join("py");
     let python = ensure_venv(&dir)?;

@@ -1,5 +1,6 @@
 //! `cargo xtask test`: the README test command. Checks and (as root) installs what cargo cannot,
-//! checks the committed fixtures, runs `cargo test --workspace`, then the backend comparison
+//! checks the committed fixtures, runs `cargo test --workspace`, the lint stage (rustfmt and
+//! clippy `-D warnings`), then the backend comparison
 //! and the viewer under Xvfb, and ends with one summary line.
 
 use std::io::{BufRead, BufReader};
@@ -110,6 +111,15 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     if let Ok(v) = &validator {
         cmd.env("NERF_ASSET_GLTF_VALIDATOR", v);
     }
+    // The CLI tests' numpy check of `query -o .npz` runs against the Python stage's venv;
+    // with NERF_ASSET_PYTHON set, a numpy failure fails the test instead of skipping. The
+    // venv failing to build is the Python stage's failure, reported there.
+    match crate::python::venv_python(&root) {
+        Ok(python) => {
+            cmd.env("NERF_ASSET_PYTHON", python);
+        }
+        Err(e) => println!("xtask test: no venv for the numpy check ({e:#}); it will skip"),
+    }
     let t = Instant::now();
     let (tests_ok, totals) = run_tests(cmd)?;
     let seen = log.read()?;
@@ -136,6 +146,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         ok: true,
         note: seen.cases_summary(),
     });
+
+    println!("xtask test: lint (cargo fmt --check, cargo clippy -D warnings)");
+    steps.push(lint(&root));
 
     // The differential report over the committed fixtures, on the binary the tests used.
     println!("xtask test: cargo xtask compare");
@@ -238,6 +251,51 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The lint stage: `cargo fmt --all -- --check`, then `cargo clippy --workspace --all-targets
+/// -- -D warnings`. After `cargo test` the dependencies' metadata is mostly built, and clippy
+/// keeps its own results in target/, so a re-run checks only what changed.
+fn lint(root: &Path) -> Step {
+    let t = Instant::now();
+    let run = |args: &[&str]| -> Result<bool> {
+        Ok(Command::new(cargo())
+            .current_dir(root)
+            .args(args)
+            .status()
+            .with_context(|| format!("could not run cargo {}", args.join(" ")))?
+            .success())
+    };
+    let fmt = run(&["fmt", "--all", "--", "--check"]);
+    let clippy = run(&[
+        "clippy",
+        "--workspace",
+        "--all-targets",
+        "--",
+        "-D",
+        "warnings",
+    ]);
+    let mut problems = Vec::new();
+    for (name, r, fix) in [
+        ("rustfmt", fmt, "run `cargo fmt --all`"),
+        ("clippy", clippy, "see the warnings above"),
+    ] {
+        match r {
+            Ok(true) => {}
+            Ok(false) => problems.push(format!("{name} failed ({fix})")),
+            Err(e) => problems.push(format!("{e:#}")),
+        }
+    }
+    let secs = t.elapsed().as_secs_f64();
+    Step {
+        name: "lint",
+        ok: problems.is_empty(),
+        note: if problems.is_empty() {
+            format!("rustfmt and clippy -D warnings clean ({secs:.0} s)")
+        } else {
+            format!("{} ({secs:.0} s)", problems.join("; "))
+        },
+    }
 }
 
 fn cargo() -> String {
