@@ -29,7 +29,7 @@
 //! let mut scene = engine.prepare(file.asset(), &Default::default())?;
 //! let image = scene.render_default(64, 64)?;
 //! # let out = std::env::temp_dir().join(format!("nerf-asset-doc-{}.png", std::process::id()));
-//! nerf_asset::save_png(&image, &out)?;
+//! nerf_asset::save_png(&image, &out, nerf_asset::Overwrite::Force)?;
 //! # std::fs::remove_file(&out).unwrap();
 //! # Ok::<(), nerf_asset::Error>(())
 //! ```
