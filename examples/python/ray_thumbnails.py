@@ -1,15 +1,20 @@
 #!/usr/bin/env python3
 """Validate every asset under a directory and render a thumbnail of each, one Ray task per
-asset. A bad asset is a reported failure, not a crashed job.
+asset. A bad asset, or any exception of a task, is a reported failure, not a crashed job.
 
     python ray_thumbnails.py ASSETS_DIR -o OUT_DIR [--size 128] [--backend auto]
-        [--address ADDR] [--num-cpus N] [--force]
+        [--address ADDR] [--num-cpus N] [--runtime-env JSON] [--force]
 
 On a laptop it starts a local Ray (`ray.init()`, --num-cpus to cap it); on a cluster pass
 --address (e.g. `auto` on a cluster node, or `ray://head:10001`), unchanged otherwise: every
-node needs the nerf_asset wheel installed. Writes OUT_DIR/<name>.png per valid asset and
-OUT_DIR/report.json (atomically, at the end) with one entry per asset: ok, the thumbnail, the
-warnings, or the error and its problems. Exits 0 when every asset passed, 1 otherwise.
+node needs the nerf_asset wheel installed and the assets readable at the paths the driver
+sees (tasks are given absolute paths). Tasks write nothing: each returns its PNG bytes and
+its report entry to the driver, which alone writes OUT_DIR (on its own machine, wherever the
+tasks ran): OUT_DIR/<name>.png per valid asset and OUT_DIR/report.json (last), each written
+atomically (a unique temporary file in OUT_DIR, fsync, then rename; an existing file is kept
+unless --force). Every report entry says ok, the thumbnail and the warnings, or the error:
+its type, its message and, for a `NerfAssetError`, its problems. Exits 0 when every asset
+passed, 1 otherwise, 2 when it could not run.
 """
 
 import argparse
@@ -28,13 +33,25 @@ def thumbnail_name(rel: Path) -> str:
     return "__".join(rel.parts) + ".png"
 
 
-@ray.remote(num_cpus=1)
-def process(path: str, rel: str, out_dir: str, size: int, backend: str, force: bool) -> dict:
-    """One asset: validate, open, render, save. Runs on a Ray worker."""
+def where() -> dict:
+    """Which worker ran a task (the report says so, which helps on a cluster)."""
+    node = None
+    if ray.is_initialized():
+        try:
+            node = ray.get_runtime_context().get_node_id()
+        except Exception:  # noqa: BLE001 - only informative
+            node = None
+    return {"node": node, "pid": os.getpid(), "cwd": os.getcwd()}
+
+
+def run_task(path: str, rel: str, size: int, backend: str):
+    """One asset: validate, open, render to PNG bytes. Returns (entry, png bytes or None).
+    Never raises: any exception becomes a failed entry with its type and message."""
     import nerf_asset
 
     start = time.perf_counter()
-    entry = {"file": rel, "ok": False}
+    entry = {"file": rel, "ok": False, "worker": where()}
+    png = None
     try:
         problems = nerf_asset.validate(path)
         errors = [p for p in problems if p["severity"] == "error"]
@@ -42,37 +59,71 @@ def process(path: str, rel: str, out_dir: str, size: int, backend: str, force: b
         if errors:
             first = errors[0]
             entry["error"] = f"{rel}: {first['path'] or 'file'}: {first['message']} [{first['code']}]"
+            entry["error_type"] = "ValidationError"
             entry["problems"] = errors
-            return entry
-        # One thread per task: Ray gave this task one CPU (num_cpus=1 above).
+            return entry, None
+        # One thread per task: Ray gave this task one CPU (num_cpus=1 below).
         asset = nerf_asset.open(path, threads=1)
         image = asset.render(size, size, backend=backend)
-        out = Path(out_dir) / thumbnail_name(Path(rel))
-        nerf_asset.save_png(out, image[..., :3], overwrite=force)
-        entry.update(ok=True, thumbnail=out.name, backend=asset.backend_kind(backend))
+        # Encoded by the bindings (the quantization `nerf-asset render` uses), in a
+        # directory private to this task: nothing is left on the worker's node.
+        with tempfile.TemporaryDirectory(prefix="nerf-asset-thumb-") as d:
+            tmp = Path(d) / "thumb.png"
+            nerf_asset.save_png(tmp, image[..., :3])
+            png = tmp.read_bytes()
+        entry.update(ok=True, thumbnail=thumbnail_name(Path(rel)), backend=asset.backend_kind(backend))
     except nerf_asset.NerfAssetError as e:
-        entry["error"] = str(e)
-        entry["problems"] = list(getattr(e, "problems", []))
+        entry.update(error=str(e), error_type=type(e).__name__, problems=list(getattr(e, "problems", [])))
+    except Exception as e:  # noqa: BLE001 - every failure of a task is a report entry
+        entry.update(error=f"{rel}: {type(e).__name__}: {e}", error_type=type(e).__name__)
     finally:
         entry["seconds"] = round(time.perf_counter() - start, 4)
-    return entry
+    return entry, png
+
+
+process = ray.remote(num_cpus=1)(run_task)
+
+
+def failed_entry(rel: str, e: BaseException) -> dict:
+    """The entry of a task that did not return (its worker died, Ray could not run it)."""
+    return {"file": rel, "ok": False, "error": f"{rel}: {type(e).__name__}: {e}", "error_type": type(e).__name__}
+
+
+def write_atomically(path: Path, data: bytes, force: bool) -> None:
+    """Writes `data` to `path` through a unique temporary file in the same directory, synced,
+    then renamed into place (`force`) or hard-linked (no-clobber: FileExistsError when `path`
+    exists), and the directory synced: a reader never sees a partial file."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~current_umask())
+        if force:
+            os.replace(tmp, path)
+        else:
+            os.link(tmp, path)
+            os.unlink(tmp)
+        dfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def find_assets(root: Path):
     return sorted(p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in (".gltf", ".glb"))
-
-
-def write_atomically(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def main(argv=None) -> int:
@@ -83,6 +134,7 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="auto", choices=["cpu", "wgpu", "auto"])
     ap.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
     ap.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray (ignored with --address)")
+    ap.add_argument("--runtime-env", default=None, help="Ray runtime_env for the tasks, as JSON (e.g. a working_dir)")
     ap.add_argument("--force", action="store_true", help="replace existing thumbnails and report")
     args = ap.parse_args(argv)
 
@@ -96,18 +148,35 @@ def main(argv=None) -> int:
         return 2
     paths = find_assets(args.assets)
 
+    try:
+        runtime_env = json.loads(args.runtime_env) if args.runtime_env else None
+    except json.JSONDecodeError as e:
+        print(f"error: --runtime-env: {e}", file=sys.stderr)
+        return 2
+
     start = time.perf_counter()
     if args.address:
-        ray.init(address=args.address)
+        ray.init(address=args.address, runtime_env=runtime_env)
     else:
-        ray.init(num_cpus=args.num_cpus, include_dashboard=False)
+        ray.init(num_cpus=args.num_cpus, include_dashboard=False, runtime_env=runtime_env)
+    results = []
     try:
-        futures = [
-            process.remote(str(p), str(p.relative_to(args.assets)), str(args.output.resolve()),
-                           args.size, args.backend, args.force)
-            for p in paths
-        ]
-        results = ray.get(futures)
+        rels = [str(p.relative_to(args.assets)) for p in paths]
+        futures = [process.remote(str(p.resolve()), rel, args.size, args.backend) for p, rel in zip(paths, rels)]
+        for rel, f in zip(rels, futures):
+            try:
+                entry, png = ray.get(f)
+            except Exception as e:  # noqa: BLE001 - a worker that died is a failed entry
+                entry, png = failed_entry(rel, e), None
+            if png is not None:
+                out = args.output / entry["thumbnail"]
+                try:
+                    write_atomically(out, png, args.force)
+                except FileExistsError:
+                    entry.update(ok=False, error=f"{out}: exists (pass --force to replace it)", error_type="FileExistsError")
+                except OSError as e:
+                    entry.update(ok=False, error=f"{out}: {e.strerror or e}", error_type=type(e).__name__)
+            results.append(entry)
     finally:
         ray.shutdown()
     took = time.perf_counter() - start
@@ -120,7 +189,7 @@ def main(argv=None) -> int:
         "seconds": round(took, 3),
         "results": results,
     }
-    write_atomically(report_path, json.dumps(report, indent=2) + "\n")
+    write_atomically(report_path, (json.dumps(report, indent=2) + "\n").encode(), args.force)
     for r in failed:
         print(f"failed: {r['error']}", file=sys.stderr)
     print(f"{report['ok']} of {len(results)} assets ok, {len(failed)} failed, in {took:.1f} s; report: {report_path}")
