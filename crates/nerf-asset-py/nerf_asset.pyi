@@ -7,6 +7,7 @@ the CPU).
 """
 
 from os import PathLike
+from pathlib import Path
 from typing import Any, Dict, List, Literal, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
@@ -48,7 +49,8 @@ class Asset:
     """One ADOBE_nerf_asset node of an opened .gltf / .glb file."""
 
     @property
-    def path(self) -> str: ...
+    def path(self) -> Path:
+        """The file this asset was opened from."""
     @property
     def node(self) -> int:
         """The glTF node index of this extension node."""
@@ -132,6 +134,28 @@ class Asset:
         """Rank convention combinations against the density grid (`nerf-asset calibrate --json`)."""
     def mesh(self) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]]:
         """The stored coarse mesh: (V, 3) float32 vertices, (F, 3) uint32 faces."""
+    def turntable(
+        self,
+        path: StrPath,
+        frames: int = 36,
+        *,
+        fps: int = 24,
+        width: int = 400,
+        height: int = 400,
+        elev: Optional[float] = None,
+        dist: Optional[float] = None,
+        lookat: Optional[Vec3] = None,
+        fov: Optional[float] = None,
+        spp: int = 1,
+        background: Optional[Vec3] = None,
+        exposure: Optional[float] = None,
+        gamma: Optional[float] = None,
+        color_temperature: Optional[float] = None,
+        skip: bool = True,
+        overwrite: bool = False,
+        backend: Backend = "auto",
+    ) -> None:
+        """Render `frames` frames orbiting the azimuth range to .gif, .mp4 or frames_%04d.png; all files appear at the end or none; keeps existing files unless overwrite."""
     def save(self, path: StrPath, overwrite: bool = False) -> None:
         """Write the document (.gltf or .glb by extension); keeps an existing file unless overwrite."""
     def backend_kind(self, backend: Backend = "auto") -> Literal["cpu", "wgpu"]:

@@ -13,12 +13,13 @@ use pyo3::types::{PyDict, PyTuple};
 
 use nerf_asset::{
     AnyBackend, AnyModel, AssetFile, Backend, BackendError, BackendKind, CameraRequest, Control,
-    Conventions, CoreError, Error, FrameRequest, Model,
+    Conventions, CoreError, Error, FrameRequest, Model, QueryOutput,
 };
-use nerf_asset_tools::{bake, calibrate, mesh};
+use nerf_asset_tools::{bake, calibrate, mesh, turntable};
 
 use crate::engines::{EngineKey, Scenes, SharedScene};
 use crate::errors::{problem_dict, to_py, tools_to_py, with_fields, NerfAssetError};
+use crate::interrupt::interruptible;
 use crate::{json_to_py, parse_backend};
 
 /// One `ADOBE_nerf_asset` node of a `.gltf` / `.glb` file, ready to query, render, bake,
@@ -111,10 +112,52 @@ impl Asset {
         }
     }
 
+    /// The query in chunks of [`QUERY_CHUNK`] points, `token` polled between them (one
+    /// chunk takes a fraction of a second), the outputs appended in order.
+    fn query_chunked(
+        &self,
+        key: EngineKey,
+        pts: &[Vec3],
+        dirs: Option<&[Vec3]>,
+        token: &nerf_asset::CancelToken,
+    ) -> Result<QueryOutput, Error> {
+        let mut out: Option<QueryOutput> = None;
+        for (i, chunk) in pts.chunks(QUERY_CHUNK).enumerate() {
+            if token.is_cancelled() {
+                return Err(Error::Backend(BackendError::Cancelled));
+            }
+            let d = dirs.map(|d| &d[i * QUERY_CHUNK..i * QUERY_CHUNK + chunk.len()]);
+            let q = self.compute(key, |b, m, model| b.query(m, model, chunk, d))?;
+            match &mut out {
+                None => out = Some(q),
+                Some(o) => append_query(o, q),
+            }
+        }
+        match out {
+            Some(q) => Ok(q),
+            // No points: the backend's own answer for an empty query.
+            None => self.compute(key, |b, m, model| b.query(m, model, pts, dirs)),
+        }
+    }
+
     /// The engine (for the tools' generic bake and calibrate, which take a backend).
     fn engine(&self, key: EngineKey) -> Result<nerf_asset::Engine, Error> {
         crate::engines::engine(key)
     }
+}
+
+/// Points per query chunk: Ctrl-C is seen between chunks.
+const QUERY_CHUNK: usize = 1 << 20;
+
+/// `b`'s points after `a`'s (same model, same strides).
+fn append_query(a: &mut QueryOutput, b: QueryOutput) {
+    a.len += b.len;
+    a.spatial.extend_from_slice(&b.spatial);
+    a.sigma.extend_from_slice(&b.sigma);
+    a.diffuse.extend_from_slice(&b.diffuse);
+    a.features.extend_from_slice(&b.features);
+    a.vdep.extend_from_slice(&b.vdep);
+    a.color.extend_from_slice(&b.color);
 }
 
 /// Points or directions as an `(N, 3)` float32 array (converted when given anything else
@@ -125,8 +168,9 @@ fn vec3_array<'py>(
     name: &str,
 ) -> PyResult<Bound<'py, PyArrayDyn<f32>>> {
     let np = py.import("numpy")?;
+    let given = crate::real_array(py, obj, name)?;
     let arr = np
-        .call_method1("ascontiguousarray", (obj, "float32"))
+        .call_method1("ascontiguousarray", (given, "float32"))
         .map_err(|e| PyValueError::new_err(format!("{name}: not a float array: {e}")))?;
     let arr = arr.cast_into::<PyArrayDyn<f32>>()?;
     let shape = arr.shape();
@@ -243,8 +287,7 @@ impl Asset {
                 )));
             }
         }
-        let q = py
-            .detach(|| self.compute(key, |b, m, model| b.query(m, model, pts, dirs)))
+        let q = interruptible(py, |token| self.query_chunked(key, pts, dirs, token))?
             .map_err(|e| self.err(e))?;
         let n = q.len;
         let out = PyDict::new(py);
@@ -340,13 +383,13 @@ impl Asset {
             }
         }
         let (camera, options) = (frame.camera, frame.options);
-        let image = py
-            .detach(|| {
-                self.compute(key, |b, m, _| {
-                    b.render_controlled(m, &camera, &options, &Control::NONE)
-                })
+        let image = interruptible(py, |token| {
+            let control = Control::new().cancel(token);
+            self.compute(key, |b, m, _| {
+                b.render_controlled(m, &camera, &options, &control)
             })
-            .map_err(|e| self.err(e))?;
+        })?
+        .map_err(|e| self.err(e))?;
         let (h, w) = (image.height as usize, image.width as usize);
         let rgba = Array3::from_shape_vec((h, w, 4), image.rgba)
             .map_err(|e| PyValueError::new_err(format!("render output shape: {e}")))?
@@ -364,6 +407,76 @@ impl Asset {
         }
     }
 
+    /// Renders a turntable (`frames` frames orbiting the asset's azimuth range, as `render`
+    /// would frame by frame) to `path`: `.gif`, `.mp4` (needs ffmpeg) or a numbered pattern
+    /// like `frames_%04d.png`, the same files `nerf-asset render --turntable` writes. Every
+    /// file appears at the end or none does; an existing one is kept (an error) unless
+    /// `overwrite=True`.
+    #[pyo3(signature = (
+        path, frames=36, *, fps=24, width=400, height=400, elev=None, dist=None, lookat=None,
+        fov=None, spp=1, background=None, exposure=None, gamma=None, color_temperature=None,
+        skip=true, overwrite=false, backend="auto"
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn turntable(
+        &self,
+        py: Python<'_>,
+        path: PathBuf,
+        frames: u32,
+        fps: u32,
+        width: u32,
+        height: u32,
+        elev: Option<f32>,
+        dist: Option<f32>,
+        lookat: Option<[f32; 3]>,
+        fov: Option<f32>,
+        spp: u32,
+        background: Option<[f32; 3]>,
+        exposure: Option<f32>,
+        gamma: Option<f32>,
+        color_temperature: Option<f32>,
+        skip: bool,
+        overwrite: bool,
+        backend: &str,
+    ) -> PyResult<()> {
+        let key = self.key(backend)?;
+        let request = FrameRequest {
+            camera: CameraRequest {
+                dist,
+                elev,
+                azim: None,
+                lookat,
+                fov_deg: fov,
+                width,
+                height,
+                unclamped: false,
+            },
+            background,
+            exposure,
+            gamma,
+            color_temperature,
+            spp: Some(spp),
+            no_skip: !skip,
+            depth: false,
+        };
+        request.check().map_err(|e| match e {
+            Error::Core(CoreError::Option { option, message }) => {
+                PyValueError::new_err(format!("{option}: {message}"))
+            }
+            other => self.err(other),
+        })?;
+        let spec = turntable::Turntable::new(&path, frames, fps, overwrite)
+            .map_err(|e| tools_to_py(e, &path))?;
+        let scene = self.scene(key).map_err(|e| self.err(e))?;
+        interruptible(py, |token| {
+            let mut scene = scene.write().unwrap_or_else(|p| p.into_inner());
+            let control = Control::new().cancel(token);
+            turntable::write(&mut scene, self.asset(), &request, &spec, &control)
+        })?
+        .map(|_| ())
+        .map_err(|e| tools_to_py(e, &path))
+    }
+
     /// Recomputes the density and distance grids from the network (SEMANTICS.md section
     /// 8), keeping every other field; returns a new Asset (not saved: call `save`).
     /// `density_shape` / `distance_shape`: n or (nx, ny, nz), default the asset's.
@@ -375,19 +488,23 @@ impl Asset {
         distance_shape: Option<&Bound<'_, PyAny>>,
         backend: &str,
     ) -> PyResult<Asset> {
-        let options = bake::BakeOptions {
-            density_shape: shape3(density_shape, "density_shape")?,
-            distance_shape: shape3(distance_shape, "distance_shape")?,
-            cancel: None,
-        };
+        let (density_shape, distance_shape) = (
+            shape3(density_shape, "density_shape")?,
+            shape3(distance_shape, "distance_shape")?,
+        );
         let key = self.key(backend)?;
-        let baked = py.detach(|| -> PyResult<nerf_asset::format::Asset> {
+        let baked = interruptible(py, |token| -> PyResult<nerf_asset::format::Asset> {
+            let options = bake::BakeOptions {
+                density_shape,
+                distance_shape,
+                cancel: Some(token.clone()),
+            };
             let mut engine = self.engine(key).map_err(|e| self.err(e))?;
             let (asset, _report) = engine
                 .run(|b| bake::bake(b, self.asset(), &self.conventions, &options, &mut |_| {}))
                 .map_err(|e| tools_to_py(e, self.path()))?;
             Ok(asset)
-        })?;
+        })??;
         let mut file = self.file.clone();
         file.document.nodes[self.index].asset = baked;
         Ok(Asset::new(
@@ -422,14 +539,15 @@ impl Asset {
             options.seed = s;
         }
         let key = self.key(backend)?;
-        let value = py.detach(|| -> PyResult<serde_json::Value> {
+        let value = interruptible(py, |token| -> PyResult<serde_json::Value> {
+            options.cancel = Some(token.clone());
             let mut engine = self.engine(key).map_err(|e| self.err(e))?;
             let cal = engine
                 .run(|b| calibrate::calibrate(b, self.asset(), &self.conventions, &options))
                 .map_err(|e| tools_to_py(e, self.path()))?;
             serde_json::to_value(&cal)
                 .map_err(|e| PyValueError::new_err(format!("calibration as JSON: {e}")))
-        })?;
+        })??;
         json_to_py(py, &value)
     }
 

@@ -12,6 +12,7 @@
 mod asset;
 mod engines;
 mod errors;
+mod interrupt;
 mod save;
 
 use std::path::PathBuf;
@@ -154,7 +155,10 @@ fn save_png(
     };
     let arr = py
         .import("numpy")?
-        .call_method1("ascontiguousarray", (image, "float32"))?
+        .call_method1(
+            "ascontiguousarray",
+            (real_array(py, image, "image")?, "float32"),
+        )?
         .cast_into::<PyArrayDyn<f32>>()?;
     let shape = arr.shape().to_vec();
     let (h, w, c) = match shape.as_slice() {
@@ -181,6 +185,28 @@ fn save_png(
         save::write_file(&path, &png, overwrite)
     })
     .map_err(|e| errors::to_py(e, Some(&path)))
+}
+
+/// `obj` as a numpy array of real numbers (ints or floats), or a `TypeError` naming `name`:
+/// numpy would also turn bools, numeric strings and objects into floats.
+pub(crate) fn real_array<'py>(
+    py: Python<'py>,
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let given = py
+        .import("numpy")?
+        .call_method1("asarray", (obj,))
+        .map_err(|e| PyValueError::new_err(format!("{name}: not an array: {e}")))?;
+    let dtype = given.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "i" | "u" | "f") {
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "{name}: expected real numbers (an int or float array), got a {} array",
+            dtype.str()?
+        )));
+    }
+    Ok(given)
 }
 
 /// Load, validate, render and query ADOBE_nerf_asset glTF neural assets: numpy in, numpy

@@ -7,7 +7,9 @@
 //! sample. Combinations whose spatial output 0 agrees on every sampled node (to 1e-5
 //! relative) cannot be told apart on this asset and are reported as one group.
 
-use nerf_asset_core::{Backend, Conventions, GridAlign, GridMode, GridOrder, Model, Warp};
+use nerf_asset_core::{
+    Backend, BackendError, CancelToken, Conventions, GridAlign, GridMode, GridOrder, Model, Warp,
+};
 use nerf_asset_format::{Asset, WeightLayout};
 use serde::Serialize;
 
@@ -122,11 +124,14 @@ pub struct Calibration {
 }
 
 /// Calibration options.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone)]
 pub struct CalibrateOptions {
     /// Sample size, both classes together (half each).
     pub samples: usize,
     pub seed: u64,
+    /// Polled before each group of combinations: once cancelled, calibration stops with
+    /// `BackendError::Cancelled`.
+    pub cancel: Option<CancelToken>,
 }
 
 impl Default for CalibrateOptions {
@@ -134,6 +139,7 @@ impl Default for CalibrateOptions {
         CalibrateOptions {
             samples: DEFAULT_SAMPLES,
             seed: DEFAULT_SEED,
+            cancel: None,
         }
     }
 }
@@ -152,6 +158,13 @@ pub fn calibrate<B: Backend>(
     // Models differ only in (grid_mode, weight_layout, warp): prepare each once.
     let mut scored: Vec<(Combination, Vec<f32>, DensityReport)> = Vec::with_capacity(combos.len());
     for chunk in combos.chunks(4) {
+        if options
+            .cancel
+            .as_ref()
+            .is_some_and(CancelToken::is_cancelled)
+        {
+            return Err(ToolsError::Backend(BackendError::Cancelled));
+        }
         let conv = chunk[0].apply(base);
         let model0 = Model::new(asset, &conv)?;
         let prepared = backend.prepare(&model0)?;
@@ -231,7 +244,7 @@ pub fn calibrate<B: Backend>(
 mod tests {
     use super::*;
     use crate::synth::{SynthKind, SynthSpec};
-    use nerf_asset::cpu::Cpu;
+    use nerf_asset_cpu::Cpu;
 
     #[test]
     fn calibration_recovers_the_baking_conventions() {
@@ -294,6 +307,21 @@ mod tests {
                 c
             );
         }
+    }
+
+    #[test]
+    fn a_cancelled_token_stops_calibration() {
+        let cpu = Cpu::new();
+        let spec = SynthSpec::new(SynthKind::Random, false).with_seed(5);
+        let (asset, _) = crate::synth::synthesize(&cpu, &spec, &mut |_| {}).unwrap();
+        let token = CancelToken::new();
+        token.cancel();
+        let options = CalibrateOptions {
+            cancel: Some(token),
+            ..Default::default()
+        };
+        let r = calibrate(&cpu, &asset, &Conventions::default(), &options);
+        assert!(matches!(r, Err(ref e) if e.is_cancelled()), "{r:?}");
     }
 
     #[test]

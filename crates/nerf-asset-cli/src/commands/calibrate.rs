@@ -68,6 +68,7 @@ pub fn run(args: &Args) -> Result<Status> {
     let options = CalibrateOptions {
         samples: args.samples,
         seed: args.seed,
+        cancel: Some(crate::cancel::token().clone()),
     };
     let mut engine = args.compute.engine()?;
     let cal = engine
