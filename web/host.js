@@ -230,7 +230,8 @@ export function maxRounds(costs, s) {
   return Math.ceil(costs.maxIters / Math.max(s, 1)) + 2;
 }
 
-/// Compares this file's functions with the values Rust computed (web/gen/layout.js):
+/// Compares this file's functions with the values Rust computed (web/gen/layout.js: q_tau,
+/// tone, orbit camera, clamping, the round budget):
 /// returns a list of mismatches (empty when all agree within 1e-6 relative).
 export function selfCheck() {
   const bad = [];
@@ -245,6 +246,21 @@ export function selfCheck() {
     for (const k of ["eye", "forward", "right", "up"])
       if (!ours[k].every((v, i) => Math.abs(v - c[k][i]) <= 1e-6)) bad.push(`camera ${JSON.stringify(c.orbit)} ${k} = ${ours[k]}, Rust ${c[k]}`);
     if (!close(ours.tanHalfFov, c.tan_half_fov)) bad.push(`tan_half_fov ${ours.tanHalfFov} vs ${c.tan_half_fov}`);
+  }
+  for (const c of LAYOUT.reference.clamp) {
+    const r = c.ranges;
+    const ours = clampOrbit({ camera: { distRange: r.dist, elevRange: r.elev, azimRange: r.azim } }, c.orbit);
+    for (const k of ["dist", "elev", "azim"])
+      if (!close(f(ours[k]), c.clamped[k])) bad.push(`clampOrbit(${JSON.stringify(r)}, ${JSON.stringify(c.orbit)}).${k} = ${ours[k]}, Rust ${c.clamped[k]}`);
+  }
+  for (const c of LAYOUT.reference.round_budget) {
+    const ours = waveCosts(c.model);
+    for (const k of Object.keys(c.costs))
+      if (ours[k] !== c.costs[k]) bad.push(`waveCosts(${c.fixture}).${k} = ${ours[k]}, Rust ${c.costs[k]}`);
+    for (const [budget, s, rounds] of c.budgets) {
+      if (slots(ours, budget) !== s) bad.push(`slots(${c.fixture}, ${budget}) = ${slots(ours, budget)}, Rust ${s}`);
+      if (maxRounds(ours, s) !== rounds) bad.push(`maxRounds(${c.fixture}, ${s}) = ${maxRounds(ours, s)}, Rust ${rounds}`);
+    }
   }
   return bad;
 }

@@ -192,7 +192,7 @@ fn defaults_json() -> Value {
 
 /// Values the page recomputes in JavaScript, computed here by the Rust code it mirrors; the
 /// browser test compares them.
-fn reference() -> Value {
+fn reference() -> Result<Value> {
     let thresholds = [
         (10.0f32, defaults::sigma_threshold()),
         (0.5, 2.0),
@@ -237,7 +237,94 @@ fn reference() -> Value {
         })
     })
     .collect();
-    json!({"q_tau": q_tau, "tone": tone, "cameras": cameras})
+    Ok(json!({
+        "q_tau": q_tau, "tone": tone, "cameras": cameras,
+        "clamp": clamp_reference(), "round_budget": round_budget_reference()?,
+    }))
+}
+
+/// The facade's orbit clamping (`CameraRanges::clamp`) for ranges that wrap and ranges that
+/// do not, with values inside, below and above them.
+fn clamp_reference() -> Value {
+    let ranges = [
+        ([0.5f32, 4.0f32], [-30.0f32, 60.0f32], [0.0f32, 360.0f32]),
+        ([1.0, 2.0], [-90.0, 90.0], [-45.0, 45.0]),
+        ([2.0, 8.0], [10.0, 20.0], [30.0, 400.0]),
+    ];
+    let orbits = [
+        (2.0f32, 10.0f32, 20.0f32),
+        (0.1, -80.0, -30.0),
+        (9.0, 95.0, 725.5),
+        (1.5, 15.0, -370.25),
+    ];
+    let mut out = Vec::new();
+    for (dist, elev, azim) in ranges {
+        let r = nerf_asset::CameraRanges { dist, elev, azim };
+        for (d, e, a) in orbits {
+            let c = r.clamp(OrbitParams {
+                dist: d,
+                elev: e,
+                azim: a,
+                lookat: [0.0; 3],
+                fov_deg: 50.0,
+            });
+            out.push(json!({
+                "ranges": {"dist": dist, "elev": elev, "azim": azim},
+                "orbit": {"dist": d, "elev": e, "azim": a},
+                "clamped": {"dist": c.dist, "elev": c.elev, "azim": c.azim},
+            }));
+        }
+    }
+    Value::Array(out)
+}
+
+/// nerf-asset-wgpu's round budget (`WaveCosts`, slots, rounds) for the valid fixtures as the
+/// page prepares them (additive colour), with the model fields host.js's `waveCosts` reads.
+fn round_budget_reference() -> Result<Vec<Value>> {
+    use nerf_asset_core::{ColorMode, Conventions, Model};
+    use nerf_asset_wgpu::{render::CPU_ROUND_BUDGET, WaveCosts};
+    let conventions = Conventions {
+        color_mode: ColorMode::Additive,
+        ..Default::default()
+    };
+    let layers = |ls: &[nerf_asset_core::model::DenseLayer]| -> Vec<Value> {
+        ls.iter()
+            .map(|l| json!({"nIn": l.n_in, "nOut": l.n_out}))
+            .collect()
+    };
+    let mut out = Vec::new();
+    for name in ["sphere.gltf", "two-spheres.gltf", "random-small.gltf"] {
+        let path = crate::root().join("fixtures/valid").join(name);
+        let loaded = nerf_asset_format::Document::from_path(&path, &Default::default())
+            .with_context(|| format!("{}", path.display()))?;
+        let node = (loaded.document.nodes.first())
+            .with_context(|| format!("{}: no extension node", path.display()))?;
+        let m =
+            Model::new(&node.asset, &conventions).with_context(|| format!("{}", path.display()))?;
+        let costs = WaveCosts::new(&m);
+        let budgets: Vec<Value> = [CPU_ROUND_BUDGET, 1000, 100, 1 << 22]
+            .iter()
+            .map(|&b| {
+                let s = costs.slots(b);
+                json!([b, s, costs.max_rounds(s)])
+            })
+            .collect();
+        out.push(json!({
+            "fixture": name,
+            "model": {
+                "levels": m.levels, "features": m.features, "freqs": m.viewdir_pos_freq,
+                "nFeat": m.n_spatial_features, "spatial": layers(&m.spatial),
+                "vdep": layers(&m.vdep), "bboxMin": m.bbox_min.to_array(),
+                "bboxMax": m.bbox_max.to_array(), "dt": m.dt,
+            },
+            "costs": {
+                "sample": costs.sample, "step": costs.step, "fixed": costs.fixed,
+                "maxIters": costs.max_iters, "rayWords": costs.ray_words(),
+            },
+            "budgets": budgets,
+        }));
+    }
+    Ok(out)
 }
 
 fn layout() -> Result<Value> {
@@ -268,6 +355,6 @@ fn layout() -> Result<Value> {
         "temperature_range": nerf_asset_core::colour::TEMPERATURE_RANGE,
         "fields": fields(),
         "defaults": defaults_json(),
-        "reference": reference(),
+        "reference": reference()?,
     }))
 }
