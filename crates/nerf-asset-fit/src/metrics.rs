@@ -214,6 +214,21 @@ mod tests {
     }
 
     #[test]
+    fn ssim_matches_scikit_image() {
+        // scikit-image 0.25: structural_similarity(x, y, gaussian_weights=True, sigma=1.5,
+        // use_sample_covariance=False, data_range=1.0, channel_axis=-1) on these f32 images
+        // (16 x 13 x 3, integer-hash patterns) gives 0.8131248199909545.
+        let f = |k: u32, c: u32| ((k * 7919 + c * 104729) % 256) as f32;
+        let g = |k: u32, c: u32| ((k * 6007 + c * 3571) % 256) as f32;
+        let x = image(16, 13, |i, j, c| f(j * 16 + i, c as u32) / 255.0);
+        let y = image(16, 13, |i, j, c| {
+            let k = j * 16 + i;
+            ((f(k, c as u32) as f64 * 0.7 + g(k, c as u32) as f64 * 0.3) / 255.0) as f32
+        });
+        assert!((ssim(&x, &y).unwrap() - 0.813_124_819_990_954_5).abs() < 1e-9);
+    }
+
+    #[test]
     fn gaussian_window_is_normalized_and_symmetric() {
         let g = gaussian_window();
         assert!((g.iter().sum::<f64>() - 1.0).abs() < 1e-15);

@@ -414,17 +414,49 @@ impl PoseFrame {
                 k.fl_x, k.fl_y
             )));
         }
-        let m = self.c2w;
-        Ok(Camera {
-            eye: self.eye(),
-            forward: -m.z_axis.truncate().normalize(),
-            right: m.x_axis.truncate().normalize(),
-            up: m.y_axis.truncate().normalize(),
-            tan_half_fov: (h / (2.0 * k.fl_y)) as f32,
-            width: k.width,
-            height: k.height,
-        })
+        Ok(camera_of(
+            &self.c2w,
+            (h / (2.0 * k.fl_y)) as f32,
+            k.width,
+            k.height,
+        ))
     }
+}
+
+fn camera_of(m: &Mat4, tan_half_fov: f32, width: u32, height: u32) -> Camera {
+    Camera {
+        eye: m.w_axis.truncate(),
+        forward: -m.z_axis.truncate().normalize(),
+        right: m.x_axis.truncate().normalize(),
+        up: m.y_axis.truncate().normalize(),
+        tan_half_fov,
+        width,
+        height,
+    }
+}
+
+/// The engine camera of a camera-to-world pose (Blender / NeRF convention, asset frame) with
+/// a vertical field of view of `fov_deg`: for callers holding a 4 x 4 matrix (Python's
+/// `Asset.render(pose=...)`). Refuses a matrix that is not a rigid transform.
+pub fn camera_from_pose(
+    c2w: Mat4,
+    fov_deg: f32,
+    width: u32,
+    height: u32,
+) -> Result<Camera, String> {
+    if !c2w.is_finite() {
+        return Err("the pose holds a non-finite number".into());
+    }
+    check_rigid(&c2w)?;
+    if !(fov_deg > 0.0 && fov_deg < 180.0) {
+        return Err(format!("fov {fov_deg} is not in (0, 180) degrees"));
+    }
+    Ok(camera_of(
+        &c2w,
+        (fov_deg.to_radians() / 2.0).tan(),
+        width,
+        height,
+    ))
 }
 
 /// A 4 x 4 `transform_matrix` (rows), or 3 x 4.

@@ -230,3 +230,15 @@ fn bad_datasets_are_refused_with_file_and_frame() {
         .contains("frame 3"));
     assert_eq!(ds.select(Some(&[0])).unwrap().len(), 1);
 }
+
+#[test]
+fn a_pose_matrix_becomes_the_same_camera_as_its_frame() {
+    let m = look_at(Vec3::new(1.0, -3.0, 0.5));
+    let cam = camera_from_pose(m, 40.0, 8, 8).unwrap();
+    let want = Camera::look_at(Vec3::new(1.0, -3.0, 0.5), Vec3::ZERO, 40.0, 8, 8);
+    assert!((cam.forward - want.forward).length() < 1e-6 && (cam.up - want.up).length() < 1e-6);
+    assert!((cam.tan_half_fov - want.tan_half_fov).abs() < 1e-7);
+    let e = camera_from_pose(m * Mat4::from_scale(Vec3::splat(2.0)), 40.0, 8, 8).unwrap_err();
+    assert!(e.contains("not a rigid transform"), "{e}");
+    assert!(camera_from_pose(m, 0.0, 8, 8).is_err());
+}
