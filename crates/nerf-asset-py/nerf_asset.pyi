@@ -94,6 +94,7 @@ class Asset:
         unclamped: bool = False,
         depth: Literal[False] = False,
         backend: Backend = "auto",
+        pose: Optional[Sequence[Sequence[float]]] = None,
     ) -> npt.NDArray[np.float32]:
         """Render one frame: (H, W, 4) float32 RGBA in [0, 1], as `nerf-asset render` does."""
     @overload
@@ -116,6 +117,7 @@ class Asset:
         unclamped: bool = False,
         depth: Literal[True],
         backend: Backend = "auto",
+        pose: Optional[Sequence[Sequence[float]]] = None,
     ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
         """Render one frame and its depth: ((H, W, 4) RGBA, (H, W) expected distance)."""
     def bake(

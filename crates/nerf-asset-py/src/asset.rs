@@ -320,11 +320,14 @@ impl Asset {
     /// the asset's own and are clamped to its `*_minmax` ranges with a Python warning
     /// (`unclamped=True` keeps them); colour options default to the asset's. With
     /// `depth=True` returns `(rgba, depth)`, depth (H, W) the expected termination distance
-    /// (0 where nothing was hit).
+    /// (0 where nothing was hit). `pose`: a 4 x 4 camera-to-world matrix (rows) in the
+    /// Blender / NeRF convention (the camera looks along its -Z, image y up), in the asset
+    /// frame, as `render --poses` reads from transforms.json; `fov` is then its vertical
+    /// field of view, and azim / elev / dist / lookat must not be given.
     #[pyo3(signature = (
         width=800, height=800, *, azim=None, elev=None, dist=None, lookat=None, fov=None,
         spp=1, background=None, exposure=None, gamma=None, color_temperature=None,
-        skip=true, unclamped=false, depth=false, backend="auto"
+        skip=true, unclamped=false, depth=false, backend="auto", pose=None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
@@ -346,8 +349,16 @@ impl Asset {
         unclamped: bool,
         depth: bool,
         backend: &str,
+        pose: Option<[[f32; 4]; 4]>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let key = self.key(backend)?;
+        if pose.is_some()
+            && (azim.is_some() || elev.is_some() || dist.is_some() || lookat.is_some())
+        {
+            return Err(PyValueError::new_err(
+                "pose: give either pose or azim / elev / dist / lookat",
+            ));
+        }
         let asset = self.asset();
         // The engine's frame request: the same checks, defaults and clamping as `render`
         // and `serve`'s /render.
@@ -382,7 +393,13 @@ impl Asset {
                 w.call_method1("warn", (msg,))?;
             }
         }
-        let (camera, options) = (frame.camera, frame.options);
+        let (mut camera, options) = (frame.camera, frame.options);
+        if let Some(rows) = pose {
+            let c2w = glam::Mat4::from_cols_array_2d(&rows).transpose();
+            let fov = fov.unwrap_or(nerf_asset::core::camera::DEFAULT_FOV_DEG);
+            camera = nerf_asset_fit::poses::camera_from_pose(c2w, fov, width, height)
+                .map_err(|e| PyValueError::new_err(format!("pose: {e}")))?;
+        }
         let image = interruptible(py, |token| {
             let control = Control::new().cancel(token);
             self.compute(key, |b, m, _| {

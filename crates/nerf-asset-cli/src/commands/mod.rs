@@ -8,11 +8,13 @@ mod check_density;
 mod common;
 mod compare;
 mod convert;
+mod eval;
 mod inspect;
 mod mesh;
 mod query;
 mod reconstruct;
 mod render;
+mod render_poses;
 mod serve;
 mod shot;
 mod synth;
@@ -56,6 +58,8 @@ enum Command {
     Convert(convert::Args),
     /// Render a frame to PNG, or a turntable to GIF / MP4 / numbered PNGs.
     Render(Box<render::Args>),
+    /// PSNR and SSIM of an asset against its source mesh (or a dataset's images).
+    Eval(Box<eval::Args>),
     /// Evaluate the network at points (and directions) to .csv/.json/.npz/.npy.
     Query(query::Args),
     /// Write a synthetic asset: random, sphere, two-spheres, torus or highlight (see synth --help).
@@ -89,6 +93,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Status> {
         Command::Validate(a) => validate::run(&a),
         Command::Convert(a) => convert::run(&a),
         Command::Render(a) => render::run(&a),
+        Command::Eval(a) => eval::run(&a),
         Command::Query(a) => query::run(&a),
         Command::Synth(a) => synth::run(&a),
         Command::Bake(a) => bake::run(&a),

@@ -37,6 +37,19 @@ pub struct Args {
     /// Render N frames orbiting the azimuth range.
     #[arg(long, value_name = "N")]
     pub turntable: Option<u32>,
+    /// Render at the camera-to-world poses of a NeRF / instant-ngp transforms.json (Blender
+    /// convention, in the asset frame): one PNG per frame in the directory OUT, named after
+    /// the frame's file_path. The dataset's cameras replace the camera and size flags.
+    #[arg(long, value_name = "transforms.json", conflicts_with = "turntable")]
+    pub poses: Option<PathBuf>,
+    /// With --poses: only these frames (indices into "frames"), e.g. 0,3,7.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        requires = "poses",
+        value_name = "I,J,..."
+    )]
+    pub frames: Option<Vec<usize>>,
     /// Turntable frames per second (GIF and MP4).
     #[arg(long, default_value_t = 24)]
     pub fps: u32,
@@ -93,7 +106,7 @@ fn sink(args: &Args) -> Result<Sink> {
     })
 }
 
-fn check_args(args: &Args) -> Result<()> {
+pub(super) fn check_args(args: &Args) -> Result<()> {
     args.shot.check()?;
     if let Some(t) = args.turntable {
         if t == 0 {
@@ -110,6 +123,9 @@ fn check_args(args: &Args) -> Result<()> {
 }
 
 pub fn run(args: &Args) -> Result<Status> {
+    if args.poses.is_some() {
+        return super::render_poses::run(args);
+    }
     let start = Instant::now();
     check_args(args)?;
     let sink = sink(args)?;
