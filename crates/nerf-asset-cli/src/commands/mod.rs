@@ -9,6 +9,8 @@ mod common;
 mod compare;
 mod convert;
 mod eval;
+mod fit;
+mod fit_images;
 mod inspect;
 mod mesh;
 mod query;
@@ -66,6 +68,8 @@ enum Command {
     Synth(synth::Args),
     /// Recompute the density and distance grids from the network.
     Bake(bake::Args),
+    /// Create an asset: distil a textured mesh (fit mesh MESH -o ASSET.gltf).
+    Fit(fit::Args),
     /// Check the stored density grid against the network (exit 1 when inconsistent).
     CheckDensity(check_density::Args),
     /// Rank the convention combinations by density-grid consistency.
@@ -97,6 +101,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Status> {
         Command::Query(a) => query::run(&a),
         Command::Synth(a) => synth::run(&a),
         Command::Bake(a) => bake::run(&a),
+        Command::Fit(a) => fit::run(&a),
         Command::CheckDensity(a) => check_density::run(&a),
         Command::Calibrate(a) => calibrate::run(&a),
         Command::Mesh(a) => mesh::run(&a),

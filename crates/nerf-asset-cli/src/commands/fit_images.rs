@@ -1,0 +1,211 @@
+//! `nerf-asset fit images`: trains an ADOBE_nerf_asset on posed images (a NeRF-synthetic or
+//! instant-ngp `transforms.json`) by volume rendering; the trainer, the dataset and the
+//! evaluation live in `nerf_asset_fit::images`; this parses, shows progress and writes.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use nerf_asset::format::Document;
+use nerf_asset::{Conventions, Engine};
+use nerf_asset_fit::distill::Budget;
+use nerf_asset_fit::images::{
+    fit_images, Background, ImageSet, ImagesControl, ImagesOptions, ImagesProgress,
+};
+use nerf_asset_fit::{eval, Dataset, Preset};
+
+use super::fit::{cancelled, PresetArg};
+use crate::exit::Status;
+use crate::output;
+use crate::progress::{self, bytes, duration};
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BackgroundArg {
+    White,
+    Black,
+    /// A random colour per training ray (alpha datasets); the asset and the scores use white.
+    Random,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ImagesArgs {
+    /// The training frames: a NeRF-synthetic or instant-ngp transforms.json.
+    pub transforms: PathBuf,
+    /// The .gltf or .glb asset to write.
+    #[arg(short, long, value_name = "OUT")]
+    pub output: PathBuf,
+    /// Held-out views scored through the engine (PSNR / SSIM), as `render --poses` renders.
+    #[arg(long, value_name = "T.json")]
+    pub test: Option<PathBuf>,
+    /// Validation views, scored like --test and reported separately.
+    #[arg(long, value_name = "V.json")]
+    pub val: Option<PathBuf>,
+    /// Score only the first N test / validation views (0: all).
+    #[arg(long, default_value_t = 0)]
+    pub views: usize,
+    #[arg(long, value_enum, default_value_t = PresetArg::Small)]
+    pub preset: PresetArg,
+    /// Train for this many seconds (default: 60).
+    #[arg(long, conflicts_with = "steps")]
+    pub seconds: Option<f64>,
+    /// Train for this many steps instead (deterministic for a seed and thread count).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, value_enum, default_value_t = BackgroundArg::White)]
+    pub background: BackgroundArg,
+    /// Worker threads (default: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Write the fit's figures (options, timings, throughput, PSNR/SSIM) as JSON.
+    #[arg(long, value_name = "R.json")]
+    pub report: Option<PathBuf>,
+    /// Overwrite OUT (and the report) if they exist.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// NaN is not JSON: absent figures are null.
+fn finite(v: f64) -> serde_json::Value {
+    if v.is_finite() {
+        serde_json::json!(v)
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+pub fn run_images(a: &ImagesArgs) -> Result<Status> {
+    let start = Instant::now();
+    output::require_gltf(&a.output)?;
+    let overwrite = output::Overwrite::from_force(a.force);
+    output::check_writable(&a.output, &[&a.transforms], overwrite)?;
+    if let Some(r) = &a.report {
+        output::check_writable(r, &[&a.transforms, &a.output], overwrite)?;
+    }
+    let mut opt = ImagesOptions::preset(match a.preset {
+        PresetArg::Small => Preset::Small,
+        PresetArg::Default => Preset::Default,
+    });
+    opt.budget = match (a.steps, a.seconds) {
+        (Some(n), _) => Budget::Steps(n),
+        (None, Some(s)) => Budget::Seconds(s),
+        (None, None) => Budget::Seconds(60.0),
+    };
+    opt.seed = a.seed;
+    opt.threads = a.threads;
+    opt.background = match a.background {
+        BackgroundArg::White => Background::White,
+        BackgroundArg::Black => Background::Black,
+        BackgroundArg::Random => Background::Random,
+    };
+    let which = |n: usize| (a.views > 0).then(|| (0..a.views.min(n)).collect::<Vec<_>>());
+    let set = ImageSet::open(&a.transforms)?;
+    let test = a.test.as_ref().map(ImageSet::open).transpose()?;
+    // Fail on a test camera the engine cannot render before training, not after.
+    for t in test.iter() {
+        eval::dataset_views(&t.dataset, which(t.dataset.frames.len()).as_deref())?;
+    }
+    let val = a.val.as_ref().map(Dataset::open).transpose()?;
+    if let Some(v) = &val {
+        v.check_images()?;
+        eval::dataset_views(v, which(v.frames.len()).as_deref())?;
+    }
+
+    let bar = progress::bar(1000, "fit");
+    let last_msg = Mutex::new(Instant::now());
+    let on_progress = |p: &ImagesProgress| match *p {
+        ImagesProgress::Step {
+            step,
+            fraction,
+            loss,
+            test_psnr,
+            samples_per_second,
+            ..
+        } => {
+            bar.set_position((fraction * 1000.0) as u64);
+            let mut last = last_msg.lock().unwrap_or_else(|e| e.into_inner());
+            if last.elapsed().as_millis() >= 200 {
+                *last = Instant::now();
+                let t = if test_psnr.is_finite() {
+                    format!(", test PSNR {test_psnr:.1} dB")
+                } else {
+                    String::new()
+                };
+                bar.set_message(format!(
+                    "step {step}, loss {loss:.5}{t}, {:.0} k samples/s",
+                    samples_per_second / 1e3
+                ));
+            }
+        }
+        ImagesProgress::Bake(b) => {
+            bar.set_message(format!("bake {:?} {}/{}", b.stage, b.done, b.total));
+        }
+    };
+    let control = ImagesControl {
+        cancel: Some(crate::cancel::token()),
+        progress: Some(&on_progress),
+    };
+    let (asset, report) = fit_images(&set, test.as_ref(), &opt, &control).map_err(cancelled)?;
+    bar.finish_and_clear();
+    crate::cancel::check()?;
+
+    // Held-out views through the engine, against the ground truth over the asset's background.
+    let t_eval = Instant::now();
+    let mut scene = Engine::cpu().prepare(&asset, &Conventions::default())?;
+    let options = scene.default_options();
+    let mut score = |ds: &Dataset| -> Result<(f64, f64, usize)> {
+        let w = which(ds.frames.len());
+        let r = eval::evaluate_dataset(&mut scene, ds, w.as_deref(), &options, false)
+            .with_context(|| format!("{}: evaluation", ds.path.display()))?;
+        Ok((r.mean_psnr(), r.mean_ssim(), r.views.len()))
+    };
+    let test_score = test.as_ref().map(|t| score(&t.dataset)).transpose()?;
+    crate::cancel::check()?;
+    let val_score = val.as_ref().map(&mut score).transpose()?;
+    let eval_seconds = t_eval.elapsed().as_secs_f64();
+    crate::cancel::check()?;
+
+    let doc = Document::from_asset(asset);
+    output::write_atomic(&a.output, &doc.to_bytes_for(&a.output)?, overwrite)?;
+    let js = |s: Option<(f64, f64, usize)>| match s {
+        Some((p, q, n)) => serde_json::json!({"psnr": finite(p), "ssim": finite(q), "views": n}),
+        None => serde_json::Value::Null,
+    };
+    if let Some(r) = &a.report {
+        let json = serde_json::json!({
+            "transforms": a.transforms.display().to_string(),
+            "output": a.output.display().to_string(),
+            "preset": format!("{:?}", a.preset).to_lowercase(),
+            "background": format!("{:?}", a.background).to_lowercase(),
+            "seed": a.seed,
+            "samples_per_step": opt.samples_per_step,
+            "fit": report,
+            "test": js(test_score),
+            "val": js(val_score),
+            "eval_seconds": eval_seconds,
+            "total_seconds": start.elapsed().as_secs_f64(),
+        });
+        output::write_atomic(
+            r,
+            serde_json::to_string_pretty(&json)?.as_bytes(),
+            output::Overwrite::from_force(a.force),
+        )?;
+    }
+    let size = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
+    let held_out = match test_score {
+        Some((p, q, n)) => format!(", test PSNR {p:.2} dB / SSIM {q:.4} on {n} views"),
+        None => String::new(),
+    };
+    println!(
+        "wrote {} ({}) in {}: {} steps, {:.0} k samples/s on {} threads{held_out}",
+        a.output.display(),
+        bytes(size),
+        duration(start.elapsed()),
+        report.steps,
+        report.samples_per_second / 1e3,
+        report.threads,
+    );
+    Ok(Status::Success)
+}
