@@ -228,3 +228,67 @@ fn fits_a_rendered_sphere_to_a_held_out_psnr_floor() {
         "the occupancy grid pruned nothing: {report:?}"
     );
 }
+
+#[test]
+fn bad_image_sets_are_refused_with_file_and_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let good = c2w(Vec3::new(0.0, -3.0, 1.0));
+    let write = |frames: serde_json::Value| {
+        let p = d.join("t.json");
+        std::fs::write(
+            &p,
+            json!({"camera_angle_x": 0.7, "frames": frames}).to_string(),
+        )
+        .unwrap();
+        p
+    };
+    let line = |p: &Path| {
+        let s = ImageSet::open(p).expect_err("refused").to_string();
+        assert!(
+            !s.contains('\n') && s.contains(&p.display().to_string()),
+            "{s}"
+        );
+        s
+    };
+    image::RgbaImage::from_pixel(8, 8, image::Rgba([10, 20, 30, 128]))
+        .save(d.join("a.png"))
+        .unwrap();
+    image::RgbImage::from_pixel(8, 8, image::Rgb([200, 100, 50]))
+        .save(d.join("j.jpg"))
+        .unwrap();
+    image::RgbaImage::new(9, 8).save(d.join("big.png")).unwrap();
+    std::fs::write(d.join("junk.png"), b"not a png at all").unwrap();
+    // Good: an RGBA PNG and an RGB JPEG (alpha 255), with and without extensions.
+    let p = write(json!([{"file_path": "a", "transform_matrix": good},
+                         {"file_path": "j.jpg", "transform_matrix": good}]));
+    let set = ImageSet::open(&p).unwrap();
+    assert_eq!(set.images[0].rgba[0], [10, 20, 30, 128]);
+    assert_eq!(set.images[1].rgba[0][3], 255);
+    let over = set.images[0].over(0, 0, [1.0; 3]);
+    assert!((over[0] - (10.0 / 255.0 * 128.0 / 255.0 + 127.0 / 255.0)).abs() < 1e-6);
+    // Missing, mis-sized, undecodable, non-rigid.
+    let p = write(json!([{"file_path": "a", "transform_matrix": good},
+                         {"file_path": "gone", "transform_matrix": good}]));
+    let s = line(&p);
+    assert!(
+        s.contains("frames[1] (gone)") && s.contains("missing image"),
+        "{s}"
+    );
+    let p = write(json!([{"file_path": "a", "transform_matrix": good},
+                         {"file_path": "big", "transform_matrix": good}]));
+    let s = line(&p);
+    assert!(s.contains("frames[1] (big)") && s.contains("9 x 8"), "{s}");
+    let p = write(json!([{"file_path": "junk", "transform_matrix": good}]));
+    let s = line(&p);
+    assert!(s.contains("frames[0] (junk)"), "{s}");
+    let scaled = c2w(Vec3::new(0.0, -3.0, 1.0));
+    let mut m: Vec<Vec<f64>> = serde_json::from_value(scaled).unwrap();
+    m[0][0] *= 1.2;
+    let p = write(json!([{"file_path": "a", "transform_matrix": m}]));
+    let s = line(&p);
+    assert!(
+        s.contains("frames[0] (a)") && s.contains("not a rigid"),
+        "{s}"
+    );
+}
