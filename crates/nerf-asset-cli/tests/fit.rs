@@ -19,7 +19,7 @@ fn run(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
     )
 }
 
-fn fit_args<'a>(mesh: &'a Path, out: &'a Path, extra: &[&'a str]) -> Vec<&'a std::ffi::OsStr> {
+fn fit_args<'a>(mesh: &'a Path, out: &'a Path, extra: &'a [&'a str]) -> Vec<&'a std::ffi::OsStr> {
     let mut v: Vec<&std::ffi::OsStr> = vec!["fit".as_ref(), "mesh".as_ref(), mesh.as_os_str()];
     v.extend(["-o".as_ref(), out.as_os_str()]);
     for a in [

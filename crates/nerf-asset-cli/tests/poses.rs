@@ -61,7 +61,8 @@ fn two_spheres_glb() -> Vec<u8> {
         let c = b.color.map(srgb_to_linear);
         materials.push(json!({"pbrMetallicRoughness": {"baseColorFactor": [c[0], c[1], c[2], 1.0], "metallicFactor": 0.0}}));
         let [x, y, z] = b.center;
-        nodes.push(json!({"mesh": k, "translation": [x, z, -y], "scale": [b.radius; 3]}));
+        let r = b.radius;
+        nodes.push(json!({"mesh": k, "translation": [x, z, -y], "scale": [r, r, r]}));
     }
     j["meshes"] = json!(meshes);
     j["nodes"] = json!(nodes);
