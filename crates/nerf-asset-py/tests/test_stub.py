@@ -115,10 +115,13 @@ def conforms(value, hint):
     return isinstance(value, hint)
 
 
-def returns(func):
-    """The stub's return annotations of `func` (every overload's)."""
-    fs = typing.get_overloads(func) or [func]
-    return [typing.get_type_hints(f, vars(STUB))["return"] for f in fs]
+def returns(func, owner, name):
+    """The stub's return annotations of `func` (every overload's). An overloaded name binds
+    typing's `_overload_dummy`, which `get_overloads` cannot look up: read those from the
+    stub's source instead."""
+    if func.__name__ == "_overload_dummy":
+        return [eval(ast.unparse(d.returns), vars(STUB)) for d in stub_defs()[(owner, name)]]
+    return [typing.get_type_hints(func, vars(STUB))["return"]]
 
 
 def test_return_values_match_the_stub(tmp_path):
@@ -151,7 +154,7 @@ def test_return_values_match_the_stub(tmp_path):
         stub = getattr(STUB.Asset if owner else STUB, name)
         func = stub.fget if isinstance(stub, property) else stub
         value = call()
-        hints = returns(func)
+        hints = returns(func, owner, name)
         assert any(conforms(value, h) for h in hints), f"{name} returned {value!r:.200}, stub says {hints}"
     # Path-typed values are pathlib.Path, as the stub says.
     assert isinstance(a.path, Path)
