@@ -29,7 +29,7 @@
 //! let mut scene = engine.prepare(file.asset(), &Default::default())?;
 //! let image = scene.render_default(64, 64)?;
 //! # let out = std::env::temp_dir().join(format!("nerf-asset-doc-{}.png", std::process::id()));
-//! nerf_asset::save_png(&image, &out)?;
+//! nerf_asset::save_png(&image, &out, nerf_asset::Overwrite::Force)?;
 //! # std::fs::remove_file(&out).unwrap();
 //! # Ok::<(), nerf_asset::Error>(())
 //! ```
@@ -108,7 +108,7 @@ pub use nerf_asset_core::{
     Conventions, CoreError, Image, Model, OrbitParams, ProgressFn, QueryOutput, RenderOptions,
     RenderStats,
 };
-pub use nerf_asset_format::{FormatError, Limits};
+pub use nerf_asset_format::{FormatError, Limits, Overwrite};
 pub use orbit::{CameraRanges, UNCLAMPED_ELEV_LIMIT};
 pub use png::{
     encode_png, encode_png_with, quantize16, quantize8, save_png, BitDepth, FloatImage,

@@ -8,11 +8,15 @@ mod check_density;
 mod common;
 mod compare;
 mod convert;
+mod eval;
+mod fit;
+mod fit_images;
 mod inspect;
 mod mesh;
 mod query;
 mod reconstruct;
 mod render;
+mod render_poses;
 mod serve;
 mod shot;
 mod synth;
@@ -56,12 +60,16 @@ enum Command {
     Convert(convert::Args),
     /// Render a frame to PNG, or a turntable to GIF / MP4 / numbered PNGs.
     Render(Box<render::Args>),
+    /// PSNR and SSIM of an asset against its source mesh (or a dataset's images).
+    Eval(Box<eval::Args>),
     /// Evaluate the network at points (and directions) to .csv/.json/.npz/.npy.
     Query(query::Args),
     /// Write a synthetic asset: random, sphere, two-spheres, torus or highlight (see synth --help).
     Synth(synth::Args),
     /// Recompute the density and distance grids from the network.
     Bake(bake::Args),
+    /// Create an asset: distil a textured mesh (fit mesh MESH -o ASSET.gltf).
+    Fit(fit::Args),
     /// Check the stored density grid against the network (exit 1 when inconsistent).
     CheckDensity(check_density::Args),
     /// Rank the convention combinations by density-grid consistency.
@@ -89,9 +97,11 @@ pub fn run(cli: Cli) -> anyhow::Result<Status> {
         Command::Validate(a) => validate::run(&a),
         Command::Convert(a) => convert::run(&a),
         Command::Render(a) => render::run(&a),
+        Command::Eval(a) => eval::run(&a),
         Command::Query(a) => query::run(&a),
         Command::Synth(a) => synth::run(&a),
         Command::Bake(a) => bake::run(&a),
+        Command::Fit(a) => fit::run(&a),
         Command::CheckDensity(a) => check_density::run(&a),
         Command::Calibrate(a) => calibrate::run(&a),
         Command::Mesh(a) => mesh::run(&a),

@@ -37,6 +37,19 @@ pub struct Args {
     /// Render N frames orbiting the azimuth range.
     #[arg(long, value_name = "N")]
     pub turntable: Option<u32>,
+    /// Render at the camera-to-world poses of a NeRF / instant-ngp transforms.json (Blender
+    /// convention, in the asset frame): one PNG per frame in the directory OUT, named after
+    /// the frame's file_path. The dataset's cameras replace the camera and size flags.
+    #[arg(long, value_name = "transforms.json", conflicts_with = "turntable")]
+    pub poses: Option<PathBuf>,
+    /// With --poses: only these frames (indices into "frames"), e.g. 0,3,7.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        requires = "poses",
+        value_name = "I,J,..."
+    )]
+    pub frames: Option<Vec<usize>>,
     /// Turntable frames per second (GIF and MP4).
     #[arg(long, default_value_t = 24)]
     pub fps: u32,
@@ -93,7 +106,7 @@ fn sink(args: &Args) -> Result<Sink> {
     })
 }
 
-fn check_args(args: &Args) -> Result<()> {
+pub(super) fn check_args(args: &Args) -> Result<()> {
     args.shot.check()?;
     if let Some(t) = args.turntable {
         if t == 0 {
@@ -110,6 +123,9 @@ fn check_args(args: &Args) -> Result<()> {
 }
 
 pub fn run(args: &Args) -> Result<Status> {
+    if args.poses.is_some() {
+        return super::render_poses::run(args);
+    }
     let start = Instant::now();
     check_args(args)?;
     let sink = sink(args)?;
@@ -129,8 +145,9 @@ pub fn run(args: &Args) -> Result<Status> {
             .map(|i| frame_path(&args.output, i))
             .collect::<Result<_>>()?;
     }
+    let overwrite = output::Overwrite::from_force(args.force);
     for o in &outputs {
-        output::check_writable(o, &[&args.file], args.force)?;
+        output::check_writable(o, &[&args.file], overwrite)?;
     }
     if matches!(sink, Sink::Mp4) {
         turntable::ensure_ffmpeg().map_err(anyhow::Error::msg)?;
@@ -199,7 +216,7 @@ pub fn run(args: &Args) -> Result<Status> {
     let mut render_time = Duration::ZERO;
     let mut warned = false;
     // PNG outputs (frame, depth, numbered frames) appear together at the end, or not at all.
-    let mut staged = output::Staged::default();
+    let mut staged = output::Staged::new(overwrite);
     for (i, azim) in azimuths.iter().enumerate() {
         if let Some(a) = azim {
             request = turntable::frame_request(&request, *a);
@@ -238,7 +255,7 @@ pub fn run(args: &Args) -> Result<Status> {
                 let (enc, _) = match &mut mp4 {
                     Some(e) => e,
                     None => {
-                        let tmp = output::Temp::new(&args.output);
+                        let tmp = output::Temp::new(&args.output, overwrite)?;
                         let enc = Mp4Writer::start(
                             tmp.path(),
                             args.shot.width,
@@ -276,7 +293,7 @@ pub fn run(args: &Args) -> Result<Status> {
         Sink::Gif => {
             let delay = turntable::gif_delay(args.fps);
             let bytes = images::encode_gif(args.shot.width, args.shot.height, &gif_frames, delay)?;
-            output::write_atomic(&args.output, &bytes)?;
+            output::write_atomic(&args.output, &bytes, overwrite)?;
         }
         Sink::Mp4 => {
             if let Some((enc, tmp)) = mp4 {
