@@ -22,6 +22,21 @@ pub struct HeldOut {
     pub size: u32,
 }
 
+/// The held-out views' size goes through the engine's frame checks before any training (an
+/// absurd size would otherwise allocate without bound after minutes of work).
+fn check_held_out(h: HeldOut) -> Result<(), FitError> {
+    nerf_asset::FrameRequest {
+        camera: nerf_asset::core::camera::CameraRequest {
+            width: h.size,
+            height: h.size,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+    .check()
+    .map_err(|e| FitError::Options(format!("held-out views: {e}")))
+}
+
 /// Mean scores of the held-out views.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct HeldOutScore {
@@ -47,6 +62,9 @@ pub fn fit_mesh(
     held_out: Option<HeldOut>,
     control: &FitControl,
 ) -> Result<MeshFit, FitError> {
+    if let Some(h) = held_out.filter(|h| h.views > 0) {
+        check_held_out(h)?;
+    }
     let mesh = Mesh::open(path)?;
     let appearance = match opt.appearance {
         Appearance::Unlit => mesh_oracle::Appearance::Unlit,
@@ -84,6 +102,23 @@ mod tests {
     use crate::distill::Budget;
     use crate::net::Preset;
     use crate::procedural::checker_sphere;
+
+    #[test]
+    fn an_absurd_held_out_size_is_refused_before_the_mesh_is_read() {
+        // The path does not exist: the size check must answer first, naming the views.
+        let e = fit_mesh(
+            Path::new("never-read.glb"),
+            &FitOptions::preset(Preset::Small),
+            Some(HeldOut {
+                views: 1,
+                size: 100_000,
+            }),
+            &FitControl::default(),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("held-out views"), "{e}");
+        assert!(e.to_string().contains("100000"), "{e}");
+    }
 
     #[test]
     fn a_procedural_glb_fits_validates_and_scores_on_held_out_views() {
