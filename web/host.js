@@ -162,6 +162,30 @@ export function orbitCamera(o, width, height) {
   return { eye, forward, right, up, tanHalfFov: f(Math.tan(f(rad(o.fov_deg ?? LAYOUT.default_fov_deg) / 2))), width, height };
 }
 
+/// SEMANTICS.md section 10 supersampling, as nerf-asset-core's `ray::stratum_offset`: the
+/// centre `(s + 0.5) / n` of stratum `s` of `n` (the browser test checks the accumulated
+/// frames against the CPU's spp frame).
+export function stratumOffset(s, n) {
+  return f(f(s + 0.5) / n);
+}
+
+/// The engine's sub-pixel sample positions, as `ray::subpixel`.
+export function subpixel(px, py, sx, sy, n) {
+  return [f(px + stratumOffset(sx, n)), f(py + stratumOffset(sy, n))];
+}
+
+/// Sub-sample `k` of an n x n pixel (row-major strata, as nerf.wgsl's ray_init numbers them):
+/// `camera` with its forward vector moved so that the 1-spp ray of every pixel (through the
+/// pixel centre) passes through that stratum's centre instead. The average of the n x n
+/// frames is the engine's n x n spp frame (each sub-sample clamped, equal weights).
+export function stratumCamera(camera, k, n) {
+  const [ox, oy] = subpixel(0, 0, k % n, Math.floor(k / n), n);
+  const dx = (2 * (ox - 0.5) * camera.tanHalfFov) / camera.height;
+  const dy = (-2 * (oy - 0.5) * camera.tanHalfFov) / camera.height;
+  const forward = camera.forward.map((v, i) => f(v + dx * camera.right[i] + dy * camera.up[i]));
+  return { ...camera, forward };
+}
+
 /// Clamps an orbit to the asset's ranges (an azimuth range spanning 360 degrees wraps).
 export function clampOrbit(asset, o) {
   const c = asset.camera;

@@ -379,3 +379,46 @@ export async function loadAsset(file, bytes) {
     if (!(v >= 0)) throw new AssetError(file, `${base}.${key}`, `${key} = ${v}, expected >= 0`);
   return asset;
 }
+
+/// The most bytes the page downloads for one asset (an asset server cannot make it allocate
+/// without bound).
+export const MAX_FETCH_BYTES = 2 * 1024 ** 3;
+
+/// Bytes of a URL, at most `limit`: a Content-Length over the limit is refused before the
+/// body is read, and the body is read as a stream, cancelled as soon as it passes the limit.
+export async function fetchBytes(url, limit = MAX_FETCH_BYTES) {
+  const abort = new AbortController();
+  const r = await fetch(url, { signal: abort.signal });
+  if (!r.ok) throw new Error(`${url}: HTTP ${r.status} ${(await r.text()).trim()}`);
+  return readLimited(r, url, limit, abort);
+}
+
+/// The body of `response` (from `url`), at most `limit` bytes; `abort` ends the request.
+export async function readLimited(response, url, limit, abort = null) {
+  const tooBig = async (what, reader = null) => {
+    if (reader) await reader.cancel(`over the ${limit}-byte limit`).catch(() => {});
+    abort?.abort();
+    return new Error(`${url}: ${what}, over the page's limit of ${limit} bytes`);
+  };
+  const header = response.headers.get("content-length");
+  const declared = header === null || header === "" ? null : Number(header);
+  if (declared !== null && declared > limit) throw await tooBig(`Content-Length ${header}`);
+  if (!response.body) return new Uint8Array(0);
+  const reader = response.body.getReader();
+  // With a (believable) Content-Length the bytes go straight into one buffer.
+  let out = Number.isSafeInteger(declared) && declared >= 0 ? new Uint8Array(declared) : new Uint8Array(64 * 1024);
+  let n = 0;
+  for (;;) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    if (n + value.byteLength > limit) throw await tooBig(`more than ${n + value.byteLength} bytes sent`, reader);
+    if (n + value.byteLength > out.byteLength) {
+      const grown = new Uint8Array(Math.min(limit, Math.max(2 * out.byteLength, n + value.byteLength)));
+      grown.set(out.subarray(0, n));
+      out = grown;
+    }
+    out.set(value, n);
+    n += value.byteLength;
+  }
+  return n === out.byteLength ? out : out.slice(0, n);
+}

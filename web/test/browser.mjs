@@ -10,7 +10,11 @@
 // refused by the page's loader naming the file and the field the Rust reader names; the file
 // picker, drag and drop, the exposure slider and shift-drag panning each give a frame equal to
 // the CPU's at the same settings; the URL `serve FILE --open` handed to the browser ($BROWSER)
-// shows the asset. Exit 1 on any failure.
+// shows the asset; downloads stop at their size limit (Content-Length up front, an endless
+// body cancelled just past it); a destroyed GPU device is reported and a new one renders the
+// CPU's frame; every kind of invalid attribute dispatches an `error` event naming it and its
+// default is used; at rest 4 spp accumulate frame by frame ("frame 4/4") to the CPU's 4 spp
+// frame, and moving the camera restarts at frame 1. Exit 1 on any failure.
 
 import { chromium } from "playwright-core";
 import { existsSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
@@ -208,6 +212,98 @@ try {
     await checkAgainstCpu(page, b, "after panning");
     s = await nextFrame(page, () => page.keyboard.press("r"));
     check(s.orbit.lookat.every((v, i) => v === before.lookat[i]), `R resets the camera (lookat ${s.orbit.lookat})`);
+    await page.close();
+  }
+
+  // The page's robustness: download limits, device loss, attributes, accumulation.
+  {
+    const fx = fixtures[0];
+    const page = await openViewer(gpuCtx, `/files/${fx}`);
+    const dl = await page.evaluate(async (fx) => {
+      const { fetchBytes, readLimited } = await import("/viewer/loader.js");
+      const out = {};
+      try {
+        await fetchBytes(`/files/${fx}`, 1000);
+        out.small = "accepted";
+      } catch (e) {
+        out.small = e.message;
+      }
+      // An endless body without Content-Length: the read must stop just past the limit.
+      let pulled = 0, cancelled = false;
+      const body = new ReadableStream({ pull(c) { pulled += 65536; c.enqueue(new Uint8Array(65536)); }, cancel() { cancelled = true; } });
+      try {
+        await readLimited(new Response(body), "endless://body", 1000000);
+        out.endless = "accepted";
+      } catch (e) {
+        out.endless = e.message;
+      }
+      Object.assign(out, { pulled, cancelled });
+      const whole = await fetchBytes(`/files/${fx}`);
+      const direct = new Uint8Array(await (await fetch(`/files/${fx}`)).arrayBuffer());
+      out.same = whole.length === direct.length && whole.every((b, i) => b === direct[i]);
+      return out;
+    }, fx);
+    check(dl.small.startsWith(`/files/${fx}: `) && dl.small.includes("1000 bytes"), `a download over its limit is refused naming the URL and limit: "${dl.small}"`);
+    check(dl.endless.startsWith("endless://body: ") && dl.endless.includes("1000000 bytes") && dl.cancelled && dl.pulled <= 1000000 + 4 * 65536, `an endless body is cancelled after ${dl.pulled} bytes: "${dl.endless}"`);
+    check(dl.same, "a download under its limit arrives whole");
+
+    // A lost device: reported, then the next frame opens a new device and renders again.
+    const loss = await page.evaluate(() => new Promise((resolve) => {
+      const v = document.getElementById("viewer");
+      window.lostDevice = v.scene.gpu.device;
+      v.addEventListener("devicelost", () => resolve({ status: v.status, scene: !!v.scene }), { once: true });
+      v.lastFrame = null;
+      window.lostDevice.destroy();
+    }));
+    check(/GPU device lost/.test(loss.status) && !loss.scene, `device.destroy(): status "${loss.status}"`);
+    await page.waitForFunction(() => { const v = document.getElementById("viewer"); return v.error || v.lastFrame; }, null, { timeout: 120000 });
+    const after = await page.evaluate(() => { const v = document.getElementById("viewer"); return { status: v.status, error: v.error, fresh: !!v.scene && v.scene.gpu.device !== window.lostDevice }; });
+    check(!after.error && after.fresh && /new GPU device/.test(after.status), `after the loss a new device renders: "${after.error || after.status}"`);
+    await checkAgainstCpu(page, fx, "after a device loss");
+
+    // Invalid attributes: an `error` event naming each, and the defaults in use.
+    const attrs = await page.evaluate(() => {
+      const el = document.createElement("nerf-asset-viewer");
+      const got = [];
+      el.addEventListener("error", (e) => got.push(e.detail));
+      document.body.append(el);
+      const bad = [["width", "abc"], ["height", "-3"], ["width", "1e9"], ["spp", "3"], ["spp", "0"], ["camera-azim", "north"], ["camera-elev", "120"],
+        ["camera-dist", "0"], ["exposure", "bright"], ["gamma", "-1"], ["temperature", "50"], ["background", "1,2"], ["backend", "vulkan"]];
+      for (const [k, v] of bad) el.setAttribute(k, v);
+      const used = { size: el.size, spp: el.spp };
+      const n = got.length;
+      for (const [k, v] of [["width", "64"], ["height", "32"], ["spp", "9"], ["camera-elev", "-45"], ["background", "0 0.5 1"], ["backend", "server"], ["temperature", "3000"]]) el.setAttribute(k, v);
+      const valid = { size: el.size, spp: el.spp, events: got.length - n };
+      el.remove();
+      return { got, bad, used, valid };
+    });
+    const missed = attrs.bad.filter(([k, v]) => !attrs.got.some((d) => d.attribute === k && d.value === v && d.message.includes(k)));
+    check(missed.length === 0 && attrs.got.length === attrs.bad.length, `${attrs.got.length} error events for ${attrs.bad.length} invalid attributes${missed.length ? "; missing: " + JSON.stringify(missed) : ""} (e.g. "${attrs.got[0] && attrs.got[0].message}")`);
+    check(attrs.used.size.join() === "256,256" && attrs.used.spp === 1, `invalid width/height/spp fall back to the defaults ${attrs.used.size} and ${attrs.used.spp} spp`);
+    check(attrs.valid.events === 0 && attrs.valid.size.join() === "64,32" && attrs.valid.spp === 9, `valid attributes are taken without events (${attrs.valid.events} events)`);
+    const elev = await nextFrame(page, () => page.evaluate(() => document.getElementById("viewer").setAttribute("camera-elev", "95")));
+    const want = await page.evaluate(() => { const v = document.getElementById("viewer"); return Math.min(Math.max(v.asset.camera.elev, v.asset.camera.elevRange[0]), v.asset.camera.elevRange[1]); });
+    check(elev.orbit.elev === want && /ignored: camera-elev="95"/.test(elev.status), `camera-elev="95": the asset's elevation ${elev.orbit.elev} is used and the status says ${JSON.stringify(elev.status.split("\n")[1])}`);
+    await nextFrame(page, () => page.evaluate((e) => document.getElementById("viewer").setAttribute("camera-elev", e), String(CAMERA.elev)));
+
+    // Accumulation at rest up to spp 4, then a camera move starts again from frame 1.
+    const t0 = Date.now();
+    await page.evaluate(() => {
+      const v = document.getElementById("viewer");
+      window.shown = [];
+      v.addEventListener("frame", (e) => e.detail.scale === 1 && window.shown.push({ frame: e.detail.frame, spp: e.detail.spp, status: v.status, rgba: Array.from(v.lastFrame.rgba) }));
+      v.setAttribute("spp", "4");
+    });
+    await page.waitForFunction(() => { const v = document.getElementById("viewer"); return v.error || /frame 4\/4/.test(v.status); }, null, { timeout: 120000 });
+    const shown = await page.evaluate(() => window.shown);
+    const last = shown[shown.length - 1];
+    check(shown.map((f) => f.frame).join() === "1,2,3,4" && /frame 1\/4/.test(shown[0].status), `spp 4 at rest: frames ${shown.map((f) => f.frame)} shown, status "${last.status.split(";")[0]}" (${Date.now() - t0} ms)`);
+    const firstVsLast = compare(shown[0].rgba, last.rgba);
+    check(firstVsLast.worst > 0, `the accumulated frame differs from the first (${firstVsLast.over} pixels beyond 2/255, worst ${firstVsLast.worst}/255)`);
+    await checkAgainstCpu(page, fx, "4 frames accumulated at 4 spp", { spp: 4 });
+    await page.evaluate(() => { window.shown = []; const v = document.getElementById("viewer"); return v.setOrbit({ azim: v.orbit.azim + 10 }); });
+    const moved = await page.evaluate(() => window.shown.map((f) => f.frame));
+    check(moved.join() === "1,2,3,4", `a camera move restarts the accumulation: frames ${moved}`);
     await page.close();
   }
 
