@@ -9,8 +9,8 @@ use std::path::PathBuf;
 
 use nerf_asset_core::{Backend, Camera, Conventions, Model, RenderOptions};
 use nerf_asset_cpu::Cpu;
-use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::Document;
+use nerf_asset_testkit::example::{example_asset, ExampleShape};
 use nerf_asset_tests::assets;
 use nerf_asset_tests::compare::content_fraction;
 use nerf_asset_tests::gpu::wgpu_for;

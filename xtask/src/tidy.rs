@@ -239,11 +239,7 @@ const RULES: &[Rule] = &[
 
 /// Violations the workspace has today, on purpose and with an owner. The list must be exact:
 /// the check also fails when one of these no longer occurs, so the entry is deleted with the fix.
-const KNOWN_VIOLATIONS: &[(&str, &str, DepKind)] = &[
-    // The wgpu benches take their seeded full-size inputs from `nerf_asset_cpu::testing`; those
-    // helpers belong in nerf-asset-testkit. Delete this once the benches use the testkit.
-    ("nerf-asset-wgpu", "nerf-asset-cpu", DepKind::Dev),
-];
+const KNOWN_VIOLATIONS: &[(&str, &str, DepKind)] = &[];
 
 /// One broken rule: `krate` names `dep` (or, with no `dep`, the crate itself has no row).
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -1,4 +1,4 @@
-//! Render time on a full-size closed-form solid box (`nerf_asset_cpu::testing::solid_box`),
+//! Render time on a full-size closed-form solid box (`nerf_asset_testkit::shapes::solid_box`),
 //! default camera, 1 spp, 2 threads, at 200^2 .. 1600^2: a heavier workload (about 10
 //! samples per ray) than the analytic sphere of the tools crate's `render` bench.
 //! `cargo bench -p nerf-asset-cpu --bench render_box`.
@@ -8,14 +8,14 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use nerf_asset_core::{
     resolve_orbit, Backend, Camera, CameraRequest, Conventions, Model, RenderOptions,
 };
-use nerf_asset_cpu::testing::{solid_box, Shapes};
+use nerf_asset_testkit::shapes::{solid_box, Shapes};
 
 fn bench(c: &mut Criterion) {
     let cpu = common::cpu();
     let mut shapes = Shapes::full();
     shapes.density_shape = [128, 128, 128];
     shapes.distance_shape = [64, 64, 64];
-    let asset = solid_box(&shapes);
+    let asset = solid_box(&shapes, nerf_asset_core::reference::hash_vertex);
     let m = cpu
         .prepare(&Model::new(&asset, &Conventions::default()).unwrap())
         .unwrap();

@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use glam::Vec3;
 use nerf_asset_core::{Backend, Camera, Conventions, Model};
-use nerf_asset_cpu::testing::{random_asset, Shapes, SplitMix};
 use nerf_asset_cpu::Cpu;
+use nerf_asset_testkit::shapes::{random_asset, Shapes, SplitMix};
 
 fn cpu_seconds() -> f64 {
     let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
@@ -107,7 +107,8 @@ fn main() {
     let mut shapes = Shapes::full();
     shapes.density_shape = [128, 128, 128];
     shapes.distance_shape = [64, 64, 64];
-    let asset = nerf_asset_cpu::testing::solid_box(&shapes);
+    let asset =
+        nerf_asset_testkit::shapes::solid_box(&shapes, nerf_asset_core::reference::hash_vertex);
     let m = cpu
         .prepare(&Model::new(&asset, &Conventions::default()).unwrap())
         .unwrap();

@@ -21,8 +21,6 @@ mod prepared;
 mod render;
 mod simd;
 mod stages;
-#[doc(hidden)]
-pub mod testing;
 
 use std::sync::Arc;
 

@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use glam::Vec3;
 use nerf_asset_core::reference::sigmoid;
 use nerf_asset_core::*;
-use nerf_asset_cpu::testing::{random_asset, solid_box, Shapes, BOX_HI, BOX_VDEP_LOGIT};
 use nerf_asset_cpu::{Cpu, CpuModel};
+use nerf_asset_testkit::shapes::{random_asset, solid_box, Shapes, BOX_HI, BOX_VDEP_LOGIT};
 
 fn box_shapes() -> Shapes {
     Shapes {
@@ -73,7 +73,7 @@ fn rays_missing_the_box_are_exactly_background_and_renders_are_deterministic() {
 
 #[test]
 fn solid_box_skips_on_and_off_agree_and_colour_is_analytic() {
-    let asset = solid_box(&box_shapes());
+    let asset = solid_box(&box_shapes(), nerf_asset_core::reference::hash_vertex);
     let m = prepare(&asset, &Conventions::default());
     // An oblique view: no box face is parallel to the rays (grazing rays would collect
     // the sub-threshold density that occupancy skipping drops, SEMANTICS.md section 9).
@@ -129,7 +129,7 @@ fn solid_box_skips_on_and_off_agree_and_colour_is_analytic() {
 
 #[test]
 fn supersampling_is_the_mean_of_the_strata() {
-    let asset = solid_box(&box_shapes());
+    let asset = solid_box(&box_shapes(), nerf_asset_core::reference::hash_vertex);
     let m = prepare(&asset, &Conventions::default());
     let mut o = options(&asset, [0.0, 0.0, 0.0]);
     let fine = Cpu::new().render(&m, &front_camera(40, 30), &o).unwrap();
@@ -156,7 +156,7 @@ fn supersampling_is_the_mean_of_the_strata() {
 
 #[test]
 fn tone_is_identity_at_defaults_and_scales_otherwise() {
-    let asset = solid_box(&box_shapes());
+    let asset = solid_box(&box_shapes(), nerf_asset_core::reference::hash_vertex);
     let m = prepare(&asset, &Conventions::default());
     let cam = front_camera(24, 24);
     let mut o = options(&asset, [0.0, 0.0, 0.0]);
@@ -192,7 +192,7 @@ fn tone_is_identity_at_defaults_and_scales_otherwise() {
 
 #[test]
 fn colour_modes_and_split_change_only_the_colour() {
-    let mut asset = solid_box(&box_shapes());
+    let mut asset = solid_box(&box_shapes(), nerf_asset_core::reference::hash_vertex);
     let cam = front_camera(25, 25);
     let o = options(&asset, [0.0, 0.0, 0.0]);
     let render = |asset: &Asset, mode: ColorMode| {

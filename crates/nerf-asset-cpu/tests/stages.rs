@@ -8,8 +8,8 @@ use nerf_asset_core::reference::{
     vertex_index, warp,
 };
 use nerf_asset_core::*;
-use nerf_asset_cpu::testing::{layer, random_asset, Shapes, SplitMix};
 use nerf_asset_cpu::Cpu;
+use nerf_asset_testkit::shapes::{layer, random_asset, Shapes, SplitMix};
 
 fn prepare(asset: &Asset, c: &Conventions) -> nerf_asset_cpu::CpuModel {
     Cpu::new()

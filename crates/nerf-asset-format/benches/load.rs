@@ -3,8 +3,8 @@
 //! Also prints the median per-phase split of the load.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::{Document, Limits};
+use nerf_asset_testkit::example::{example_asset, ExampleShape};
 use std::time::Duration;
 
 fn median(mut v: Vec<Duration>) -> Duration {

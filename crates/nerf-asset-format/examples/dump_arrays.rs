@@ -3,9 +3,9 @@
 //! `cargo run --release -p nerf-asset-format --example dump_arrays DIR [full]`, then
 //! `python3 scripts/decode_check.py DIR` (base64 + zlib gzip mode + numpy) and
 //! `node scripts/khronos_validate.js DIR/asset.gltf DIR/asset.glb` (needs `npm install gltf-validator`).
-use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::payload::le;
 use nerf_asset_format::{Document, Overwrite};
+use nerf_asset_testkit::example::{example_asset, ExampleShape};
 fn main() {
     let dir = std::path::PathBuf::from(std::env::args().nth(1).unwrap());
     let full = std::env::args().nth(2).is_some();

@@ -18,7 +18,6 @@
 pub mod asset;
 mod document;
 mod error;
-pub mod example;
 mod fields;
 mod limits;
 pub mod mlp;

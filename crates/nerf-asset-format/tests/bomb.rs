@@ -1,9 +1,9 @@
 //! Bounded memory on a gzip bomb: its own test binary, so the process's peak resident size
 //! measures this test alone.
 
-use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::payload::{data_uri, gzip};
 use nerf_asset_format::{Code, Document, Limits};
+use nerf_asset_testkit::example::{example_asset, ExampleShape};
 
 /// Peak resident set size of this process (VmHWM), in bytes.
 fn peak_rss() -> u64 {

@@ -10,7 +10,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use glam::Vec3;
 use nerf_asset_core::{Backend, Conventions, Model};
 use nerf_asset_cpu::Cpu;
-use nerf_asset_format::example::{example_asset, ExampleShape};
+use nerf_asset_testkit::example::{example_asset, ExampleShape};
 use nerf_asset_tools::mesh::{reconstruct, reconstruct_field, ReconstructOptions};
 
 fn extract(c: &mut Criterion) {

@@ -661,7 +661,7 @@ mod tests {
     use super::*;
     use nerf_asset_core::BackendError;
     use nerf_asset_cpu::{Cpu, CpuModel};
-    use nerf_asset_format::example::{example_asset, ExampleShape};
+    use nerf_asset_testkit::example::{example_asset, ExampleShape};
 
     /// The CPU backend with `skew` added to its spatial outputs and pixels: a backend that
     /// disagrees, to prove the comparison can fail.

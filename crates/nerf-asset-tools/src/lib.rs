@@ -14,7 +14,6 @@ pub mod check_density;
 pub mod compare;
 pub mod edt;
 pub mod error;
-pub mod fixtures;
 pub mod images;
 pub mod inspect;
 pub mod mesh;

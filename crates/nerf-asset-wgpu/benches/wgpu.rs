@@ -6,12 +6,12 @@
 //! median GPU time of the compute passes (`Wgpu::render_timed`, `Wgpu::spatial_timed`).
 //!
 //! Inputs:
-//! - stages: `nerf_asset_cpu::testing::random_asset(&Shapes::full(), 2026)` (8 x 524288 x 4
+//! - stages: `nerf_asset_testkit::shapes::random_asset(&Shapes::full(), 2026)` (8 x 524288 x 4
 //!   f16 table, 32-24-16 / 36-24-24-4 MLPs); 65536 uniform points per call
 //!   (`NERF_ASSET_BENCH_POINTS`).
 //! - frames: `NERF_ASSET_BENCH_ASSET` if set, else `target/bench/sphere-full.gltf` if present
 //!   (`nerf-asset synth sphere --full -o target/bench/sphere-full.gltf`), else the closed-form
-//!   full-size solid box of `nerf_asset_cpu::testing` (said so on stderr). Default camera,
+//!   full-size solid box of `nerf_asset_testkit::shapes` (said so on stderr). Default camera,
 //!   1 spp, both skips on. Sizes `NERF_ASSET_BENCH_SIZES` (default `800x800,1920x1080`).
 //! - `NERF_ASSET_BENCH_SECONDS` sets criterion's measurement time (default 5).
 
@@ -23,7 +23,7 @@ use glam::Vec3;
 use nerf_asset_core::{
     resolve_orbit, Asset, Backend, Camera, CameraRequest, Conventions, Model, RenderOptions,
 };
-use nerf_asset_cpu::testing::{random_asset, solid_box, Shapes, SplitMix};
+use nerf_asset_testkit::shapes::{random_asset, solid_box, Shapes, SplitMix};
 use nerf_asset_wgpu::Wgpu;
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
@@ -136,7 +136,10 @@ fn frame_asset() -> (Asset, String) {
     let mut s = Shapes::full();
     s.density_shape = [128; 3];
     s.distance_shape = [64; 3];
-    (solid_box(&s), "testing::solid_box (full shapes)".into())
+    (
+        solid_box(&s, nerf_asset_core::reference::hash_vertex),
+        "testkit::solid_box (full shapes)".into(),
+    )
 }
 
 fn parse_size(s: &str) -> Option<(u32, u32)> {

@@ -1,13 +1,13 @@
 //! Valid fixtures: small deterministic assets written by the format crate's strict writer.
 //!
-//! Random-weight assets come from `nerf_asset_format::example` (seeded, any shape); the
+//! Random-weight assets come from `nerf_asset_testkit::example` (seeded, any shape); the
 //! analytic scenes (sphere, ...) come from `nerf_asset_tools::synth` once it exists.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::{Asset, Document};
+use nerf_asset_testkit::example::{example_asset, ExampleShape};
 use serde_json::{json, Value};
 
 use nerf_asset_core::Conventions;
@@ -52,14 +52,14 @@ fn assets() -> Vec<Valid> {
         Valid {
             file: "random-small",
             made_by: format!(
-                "nerf_asset_format::example::example_asset({small:?}, seed 1, all_optional false): the reference exporter's structure, small table and grids, no optional keys"
+                "nerf_asset_testkit::example::example_asset({small:?}, seed 1, all_optional false): the reference exporter's structure, small table and grids, no optional keys"
             ),
             asset: example_asset(&small, 1, false),
         },
         Valid {
             file: "all-optional",
             made_by: format!(
-                "nerf_asset_format::example::example_asset({:?}, seed 2, all_optional true) plus unknown keys x_vendor_note, x_vendor_params",
+                "nerf_asset_testkit::example::example_asset({:?}, seed 2, all_optional true) plus unknown keys x_vendor_note, x_vendor_params",
                 ExampleShape::small()
             ),
             asset: all,
@@ -67,7 +67,7 @@ fn assets() -> Vec<Valid> {
         Valid {
             file: "no-optional",
             made_by: format!(
-                "nerf_asset_format::example::example_asset({:?} without mesh, seed 3, all_optional false)",
+                "nerf_asset_testkit::example::example_asset({:?} without mesh, seed 3, all_optional false)",
                 ExampleShape::small()
             ),
             asset: example_asset(

@@ -3,8 +3,8 @@
 
 use glam::Vec3;
 use nerf_asset_core::{Backend, Camera, Conventions, Model};
-use nerf_asset_cpu::testing::{random_asset, Shapes, SplitMix};
 use nerf_asset_cpu::{Cpu, CpuModel};
+use nerf_asset_testkit::shapes::{random_asset, Shapes, SplitMix};
 
 /// Points per measured batch.
 pub const N: usize = 1 << 16;

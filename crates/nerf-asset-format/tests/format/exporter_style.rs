@@ -205,8 +205,8 @@ fn reference_exporter_style_asset_loads_with_the_right_values() {
 fn tolerant_forms_are_accepted() {
     // Scalars as one-element arrays, integers as 2.0, bare base64 without the prefix,
     // zlib and raw payloads for fields the exporter gzips.
-    let a = nerf_asset_format::example::example_asset(
-        &nerf_asset_format::example::ExampleShape::small(),
+    let a = nerf_asset_testkit::example::example_asset(
+        &nerf_asset_testkit::example::ExampleShape::small(),
         5,
         true,
     );

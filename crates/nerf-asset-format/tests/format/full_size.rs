@@ -1,8 +1,8 @@
 //! The reference exporter's full shapes (8 x 524288 x 4, 512^3 density, 128^3 distance)
 //! round-trip through .gltf.
 
-use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::{Document, Limits};
+use nerf_asset_testkit::example::{example_asset, ExampleShape};
 use std::time::Instant;
 
 #[test]

@@ -1,7 +1,7 @@
 //! Mutated, truncated and type-confused input never panics and always explains itself.
 
-use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::{validate_slice, Document, Limits};
+use nerf_asset_testkit::example::{example_asset, ExampleShape};
 use proptest::prelude::*;
 use serde_json::{json, Value};
 use std::sync::OnceLock;

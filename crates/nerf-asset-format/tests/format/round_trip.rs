@@ -1,7 +1,7 @@
 //! Read -> write -> read is lossless for every field and every unknown key.
 
-use nerf_asset_format::example::{example_asset, ExampleShape};
 use nerf_asset_format::{Asset, Document, Limits, NodeTransform, Overwrite};
+use nerf_asset_testkit::example::{example_asset, ExampleShape};
 use proptest::prelude::*;
 use serde_json::json;
 

@@ -345,7 +345,7 @@ pub(crate) fn validate_glb(bytes: &[u8], case: &str) {
 
 /// A small valid asset (format crate example) carrying the analytic sphere's mesh.
 fn document_with_sphere() -> (nerf_asset_format::Document, TriMesh) {
-    use nerf_asset_format::example::{example_asset, ExampleShape};
+    use nerf_asset_testkit::example::{example_asset, ExampleShape};
     let asset = example_asset(&ExampleShape::small(), 7, false);
     let mut doc = nerf_asset_format::Document::from_asset(asset);
     doc.nodes[0].transform.translation = Some([0.5, -1.0, 2.0]);

@@ -1,4 +1,4 @@
-//! Deterministic in-memory assets for this crate's tests and benches (not a stable API):
+//! Deterministic in-memory assets for the backends' tests and benches (not a stable API):
 //! a seeded random asset of any shapes, and a solid box whose density, colour and grids are
 //! known in closed form.
 
@@ -184,12 +184,18 @@ pub fn box_diffuse_logits(u: glam::Vec3) -> [f32; 3] {
 /// is `s0` at the nodes quantized as the reference exporter does, and the distance grid a
 /// conservative closed-form bound (distance to the box minus the occupied margin and cell
 /// diagonals), quantized the same way.
-pub fn solid_box(shapes: &Shapes) -> Asset {
-    solid_box_with_slope(shapes, BOX_SLOPE)
+///
+/// `hash` is the grid's vertex hash, `nerf_asset_core::reference::hash_vertex`: passed in
+/// because the testkit names the format crate only (so the format's own tests may use it).
+pub fn solid_box(shapes: &Shapes, hash: HashVertex) -> Asset {
+    solid_box_with_slope(shapes, BOX_SLOPE, hash)
 }
 
+/// The hash-grid vertex hash (`nerf_asset_core::reference::hash_vertex`): vertex, table size.
+pub type HashVertex = fn(glam::UVec3, u32) -> u32;
+
 /// [`solid_box`] with another `s0` slope (sharper or softer surface).
-pub fn solid_box_with_slope(shapes: &Shapes, slope: f32) -> Asset {
+pub fn solid_box_with_slope(shapes: &Shapes, slope: f32, hash: HashVertex) -> Asset {
     use glam::Vec3;
     let mut s = shapes.clone();
     s.res[0] = 1;
@@ -201,9 +207,7 @@ pub fn solid_box_with_slope(shapes: &Shapes, slope: f32) -> Asset {
     for x in 0..3u32 {
         for y in 0..3u32 {
             for z in 0..3u32 {
-                let idx =
-                    nerf_asset_core::reference::hash_vertex(glam::UVec3::new(x, y, z), t as u32)
-                        as usize;
+                let idx = hash(glam::UVec3::new(x, y, z), t as u32) as usize;
                 assert!(used.insert(idx), "table size {t} collides on level 0");
                 for k in 0..f {
                     let v = [x as f32, y as f32, z as f32]

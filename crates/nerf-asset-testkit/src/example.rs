@@ -3,9 +3,9 @@
 //! For tests, benches, fuzz seeds and invalid-fixture bases. Values are pseudo-random but
 //! depend only on the seed; grids hold a ball so they compress like real assets do.
 
-use crate::asset::{Asset, Grid, HashGrid, Layer, Mesh, Optional};
-use crate::defaults;
 use half::f16;
+use nerf_asset_format::defaults;
+use nerf_asset_format::{Asset, Grid, HashGrid, Layer, Mesh, Optional};
 
 /// The sizes of an example asset.
 #[derive(Debug, Clone, PartialEq)]

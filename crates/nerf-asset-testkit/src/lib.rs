@@ -1,0 +1,11 @@
+//! `nerf-asset-testkit`: test-only helpers shared by the workspace's tests, benches, fuzz
+//! seeds and `cargo xtask gen-fixtures` (never a dependency of a library or front end).
+//!
+//! What it is for: seeded example assets valid by construction ([`example`]), seeded random
+//! assets of any shapes and a solid box known in closed form ([`shapes`]), and the hostile
+//! corpus of invalid and loadable-but-odd files with the code and path the reader must report
+//! for each ([`hostile`]). It depends on the format crate only, so any crate may use it.
+
+pub mod example;
+pub mod hostile;
+pub mod shapes;
