@@ -24,7 +24,9 @@ fn step(c: &mut Criterion) {
         let opt = FitOptions::preset(preset);
         let frame = Frame::new(ball.bounds(), &opt.shape, opt.margin).unwrap();
         let mut net = Network::new(opt.shape.clone(), frame.warp_bound, !lit, 1).unwrap();
-        let batch = generate_batch(&ball, &frame, opt.batch, 1, 0);
+        let mut batch = generate_batch(&ball, &frame, opt.batch, 1, 0);
+        // In the order the trainer draws its batches.
+        batch.sort_spatially(frame.bbox_min, frame.bbox_max);
         let mut k = CpuKernels::new(&net);
         // Warm the moments and the touched rows as a running fit has them.
         k.forward_backward(&net, &batch, &opt.loss);

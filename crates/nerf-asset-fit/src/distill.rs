@@ -320,7 +320,7 @@ impl Pool {
         self.cursor = (self.cursor + n) % len;
     }
 
-    fn draw(&self, rng: &mut ChaCha8Rng, n: usize, out: &mut Batch) {
+    fn draw(&self, rng: &mut ChaCha8Rng, n: usize, frame: &Frame, out: &mut Batch) {
         out.clear();
         let len = self.data.len();
         for _ in 0..n {
@@ -331,6 +331,7 @@ impl Pool {
             out.colour.push(self.data.colour[j]);
             out.colour_weight.push(self.data.colour_weight[j]);
         }
+        out.sort_spatially(frame.bbox_min, frame.bbox_max);
     }
 }
 
@@ -405,7 +406,7 @@ fn train_here<O: SurfaceOracle + ?Sized>(
         }
         step += 1;
         pool.renew(oracle, &frame, opt.batch / 4, opt.seed, step);
-        pool.draw(&mut rng, opt.batch, &mut batch);
+        pool.draw(&mut rng, opt.batch, &frame, &mut batch);
         let t = Instant::now();
         last = kernels.forward_backward(&net, &batch, &opt.loss);
         if !last.loss.is_finite() {

@@ -58,6 +58,34 @@ impl Batch {
         self.points.is_empty()
     }
 
+    /// Reorders the samples along a Morton curve of the box `lo..hi`, so consecutive samples
+    /// (a chunk's, a level's scatter) share hash-table rows and cache lines; ties keep their
+    /// order, so the result depends on the batch alone.
+    pub fn sort_spatially(&mut self, lo: Vec3, hi: Vec3) {
+        let scale = 1023.0 / (hi - lo).max(Vec3::splat(1e-30));
+        let mut keys: Vec<(u32, u32)> = self
+            .points
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| {
+                let q = ((p - lo) * scale)
+                    .clamp(Vec3::ZERO, Vec3::splat(1023.0))
+                    .as_uvec3();
+                (morton3(q.x, q.y, q.z), i as u32)
+            })
+            .collect();
+        keys.sort_unstable();
+        let order: Vec<usize> = keys.into_iter().map(|(_, i)| i as usize).collect();
+        fn permute<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            *v = order.iter().map(|&i| v[i]).collect();
+        }
+        permute(&mut self.points, &order);
+        permute(&mut self.dirs, &order);
+        permute(&mut self.density, &order);
+        permute(&mut self.colour, &order);
+        permute(&mut self.colour_weight, &order);
+    }
+
     pub fn clear(&mut self) {
         self.points.clear();
         self.dirs.clear();
@@ -65,6 +93,18 @@ impl Batch {
         self.colour.clear();
         self.colour_weight.clear();
     }
+}
+
+/// The 30-bit Morton code of three 10-bit coordinates.
+fn morton3(x: u32, y: u32, z: u32) -> u32 {
+    fn spread(mut v: u32) -> u32 {
+        v &= 0x3ff;
+        v = (v | v << 16) & 0x0300_00ff;
+        v = (v | v << 8) & 0x0300_f00f;
+        v = (v | v << 4) & 0x030c_30c3;
+        (v | v << 2) & 0x0924_9249
+    }
+    spread(x) | spread(y) << 1 | spread(z) << 2
 }
 
 /// Weights of the two loss terms: `density * (s0 - target)^2 + colour * w * |c - target|^2`,
@@ -148,15 +188,64 @@ pub struct CpuKernels {
     mlp_grad: Vec<f32>,
     mlp_m: Vec<f32>,
     mlp_v: Vec<f32>,
-    table_grad: Vec<f32>,
-    table_m: Vec<f32>,
-    table_v: Vec<f32>,
+    /// The table's optimizer state, one row per table row: `[grad; F], [m; F], [v; F]` then
+    /// padding to [`TableState::stride`], so a row's gradient and both moments share one cache
+    /// line (for `F <= 4`): the scatter and the lazy Adam miss once per row, not three times.
+    table_state: TableState,
     /// Per row: the step (from 1) whose batch last touched it, to list each row once.
     stamp: Vec<u32>,
     /// Per level: the rows (relative to the level) the current batch touched.
     touched: Vec<Vec<u32>>,
     d_enc: Vec<f32>,
     step: u32,
+}
+
+/// One 64-byte cache line of optimizer state.
+#[repr(C, align(64))]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Line([f32; 16]);
+
+/// Interleaved per-row gradient and Adam moments of the hash table (see [`CpuKernels`]).
+#[derive(Debug)]
+struct TableState {
+    lines: Vec<Line>,
+    /// Floats per row: the smallest power of two >= 3F up to 16, else 3F rounded up to
+    /// whole lines, so no row straddles a line boundary.
+    stride: usize,
+    features: usize,
+}
+
+impl TableState {
+    fn new(rows: usize, features: usize) -> TableState {
+        let need = 3 * features;
+        let stride = if need <= 16 {
+            need.next_power_of_two()
+        } else {
+            need.div_ceil(16) * 16
+        };
+        TableState {
+            lines: vec![Line([0.0; 16]); (rows * stride).div_ceil(16)],
+            stride,
+            features,
+        }
+    }
+
+    fn floats(&self) -> &[f32] {
+        bytemuck::cast_slice(&self.lines)
+    }
+
+    fn floats_mut(&mut self) -> &mut [f32] {
+        bytemuck::cast_slice_mut(&mut self.lines)
+    }
+
+    /// The gradients alone, laid out as `Network::table`.
+    fn grad(&self) -> Vec<f32> {
+        let (f, s) = (self.features, self.stride);
+        self.floats()
+            .chunks_exact(s)
+            .flat_map(|r| r[..f].iter().copied())
+            .collect()
+    }
 }
 
 /// Offsets of each layer's weights in the flat MLP parameter vector (weights then bias,
@@ -176,16 +265,13 @@ fn layer_offsets(net: &Network) -> Vec<usize> {
 
 impl CpuKernels {
     pub fn new(net: &Network) -> CpuKernels {
-        let n = net.table.len();
         let rows = net.shape.levels * net.shape.table_size;
         let p = net.mlp_params();
         CpuKernels {
             mlp_grad: vec![0.0; p],
             mlp_m: vec![0.0; p],
             mlp_v: vec![0.0; p],
-            table_grad: vec![0.0; n],
-            table_m: vec![0.0; n],
-            table_v: vec![0.0; n],
+            table_state: TableState::new(rows, net.shape.features),
             stamp: vec![0; rows],
             touched: vec![Vec::new(); net.shape.levels],
             d_enc: Vec::new(),
@@ -199,9 +285,49 @@ impl CpuKernels {
         &self.mlp_grad
     }
 
-    /// The table gradient of the last `forward_backward`, laid out as `Network::table`.
-    pub fn table_grad(&self) -> &[f32] {
-        &self.table_grad
+    /// The table gradient of the last `forward_backward`, laid out as `Network::table` (a
+    /// copy: the kernels keep it interleaved with the moments).
+    pub fn table_grad(&self) -> Vec<f32> {
+        self.table_state.grad()
+    }
+
+    /// The encoding's scatter-add of `self.d_enc` (one row per point) into the table
+    /// gradient, one level per task, each in sample order; lists the touched rows.
+    pub(crate) fn scatter(&mut self, net: &Network, points: &[Vec3]) {
+        self.step += 1;
+        let step = self.step;
+        let t = net.shape.table_size;
+        let f = net.shape.features;
+        let e_len = net.shape.encoded_len();
+        let stride = self.table_state.stride;
+        let d_enc = &self.d_enc;
+        self.table_state
+            .floats_mut()
+            .par_chunks_mut(t * stride)
+            .zip(self.stamp.par_chunks_mut(t))
+            .zip(self.touched.par_iter_mut())
+            .enumerate()
+            .for_each(|(l, ((state, stamp), touched))| {
+                let base = (l * t) as u32;
+                for (i, &p) in points.iter().enumerate() {
+                    let g = &d_enc[i * e_len + l * f..i * e_len + (l + 1) * f];
+                    if g.iter().all(|&x| x == 0.0) {
+                        continue;
+                    }
+                    let (rows, ws) = net.corners(net.unit(p), l);
+                    for b in 0..8 {
+                        let r = (rows[b] - base) as usize;
+                        if stamp[r] != step {
+                            stamp[r] = step;
+                            touched.push(r as u32);
+                        }
+                        let gr = &mut state[r * stride..r * stride + f];
+                        for k in 0..f {
+                            gr[k] += ws[b] * g[k];
+                        }
+                    }
+                }
+            });
     }
 
     /// Rows touched by the last batch, in total.
@@ -332,9 +458,9 @@ impl Scratch {
 }
 
 /// Raw spatial output `s` and (when `dir` is given and the vdep MLP is live) raw vdep
-/// output `v` of one point; the scratch keeps every layer's input for the backward.
-fn forward_sample(net: &Network, p: Vec3, dir: Option<Vec3>, sc: &mut Scratch) {
-    net.encode(p, &mut sc.spatial[0]);
+/// output `v` of one point from its encoding in `sc.spatial[0]` (written by
+/// [`Network::encode_many`]); the scratch keeps every layer's input for the backward.
+fn forward_mlps(net: &Network, dir: Option<Vec3>, sc: &mut Scratch) {
     let n = net.spatial.len();
     for (k, l) in net.spatial.iter().enumerate() {
         let (a, b) = sc.spatial.split_at_mut(k + 1);
@@ -366,9 +492,13 @@ pub fn predict(net: &Network, points: &[Vec3], dirs: &[Vec3]) -> (Vec<f32>, Vec<
             let mut sc = Scratch::new(net);
             let mut s_out = Vec::with_capacity(ps.len() * so);
             let mut c_out = Vec::with_capacity(ps.len());
-            for (&p, &d) in ps.iter().zip(ds) {
+            let e_len = net.shape.encoded_len();
+            let mut enc = vec![0.0f32; ps.len() * e_len];
+            net.encode_many(ps, &mut enc);
+            for (j, &d) in ds.iter().enumerate() {
                 let d = d.normalize_or_zero();
-                forward_sample(net, p, (!net.vdep_frozen).then_some(d), &mut sc);
+                sc.spatial[0][..e_len].copy_from_slice(&enc[j * e_len..(j + 1) * e_len]);
+                forward_mlps(net, (!net.vdep_frozen).then_some(d), &mut sc);
                 let s = &sc.spatial[net.spatial.len()][..so];
                 let v = vdep_logits(net, &sc);
                 s_out.extend_from_slice(s);
@@ -419,15 +549,13 @@ fn chunk_fwd_bwd(
     let so = net.shape.spatial_out();
     let nf = so - 4;
     let mut ds = [0.0f32; MAX_WIDTH];
+    let mut enc = vec![0.0f32; range.len() * e_len];
+    net.encode_many(&batch.points[range.clone()], &mut enc);
     for (j, i) in range.enumerate() {
         let cw = batch.colour_weight[i];
         let live_vdep = cw > 0.0 && !net.vdep_frozen;
-        forward_sample(
-            net,
-            batch.points[i],
-            live_vdep.then_some(batch.dirs[i]),
-            &mut sc,
-        );
+        sc.spatial[0][..e_len].copy_from_slice(&enc[j * e_len..(j + 1) * e_len]);
+        forward_mlps(net, live_vdep.then_some(batch.dirs[i]), &mut sc);
         let s = sc.spatial[ns];
         ds[..so].iter_mut().for_each(|x| *x = 0.0);
         // Density term on the raw output s0 (the density grid bakes s0; sigma = exp(s0)).
@@ -547,38 +675,7 @@ impl TrainKernels for CpuKernels {
         }
         stats.loss *= inv_n as f64;
 
-        // The encoding's scatter-add, one level per task, in sample order.
-        self.step += 1;
-        let step = self.step;
-        let t = net.shape.table_size;
-        let f = net.shape.features;
-        let d_enc = &self.d_enc;
-        self.table_grad
-            .par_chunks_mut(t * f)
-            .zip(self.stamp.par_chunks_mut(t))
-            .zip(self.touched.par_iter_mut())
-            .enumerate()
-            .for_each(|(l, ((grad, stamp), touched))| {
-                let base = (l * t) as u32;
-                for (i, &p) in batch.points.iter().enumerate() {
-                    let g = &d_enc[i * e_len + l * f..i * e_len + (l + 1) * f];
-                    if g.iter().all(|&x| x == 0.0) {
-                        continue;
-                    }
-                    let (rows, ws) = net.corners(net.unit(p), l);
-                    for b in 0..8 {
-                        let r = (rows[b] - base) as usize;
-                        if stamp[r] != step {
-                            stamp[r] = step;
-                            touched.push(r as u32);
-                        }
-                        let gr = &mut grad[r * f..(r + 1) * f];
-                        for k in 0..f {
-                            gr[k] += ws[b] * g[k];
-                        }
-                    }
-                }
-            });
+        self.scatter(net, &batch.points);
         stats
     }
 
@@ -613,19 +710,25 @@ impl TrainKernels for CpuKernels {
                 off += 1;
             }
         }
-        // Lazy Adam over the rows the batch touched, one level per task.
+        // Lazy Adam over the rows the batch touched, one level per task, in row order (the
+        // rows' updates are independent, so the order changes no bits; ascending addresses
+        // let the prefetcher help).
         let tsz = net.shape.table_size;
         let f = net.shape.features;
+        let stride = self.table_state.stride;
         net.table
             .par_chunks_mut(tsz * f)
-            .zip(self.table_grad.par_chunks_mut(tsz * f))
-            .zip(self.table_m.par_chunks_mut(tsz * f))
-            .zip(self.table_v.par_chunks_mut(tsz * f))
+            .zip(self.table_state.floats_mut().par_chunks_mut(tsz * stride))
             .zip(self.touched.par_iter_mut())
-            .for_each(|((((p, g), m), v), touched)| {
+            .for_each(|((p, state), touched)| {
+                touched.sort_unstable();
                 for &r in touched.iter() {
-                    let r = r as usize * f;
-                    for k in r..r + f {
+                    let r = r as usize;
+                    let p = &mut p[r * f..(r + 1) * f];
+                    let st = &mut state[r * stride..r * stride + 3 * f];
+                    let (g, mv) = st.split_at_mut(f);
+                    let (m, v) = mv.split_at_mut(f);
+                    for k in 0..f {
                         update(&mut p[k], g[k], &mut m[k], &mut v[k], lr);
                         g[k] = 0.0;
                     }

@@ -341,6 +341,30 @@ impl Network {
     }
 }
 
+impl Network {
+    /// The encodings of many points (`out[i * levels * F ..]`, as [`Network::encode`] writes
+    /// each), level by level: a level's rows are one slice of the table, so its gathers stay
+    /// within fewer pages (TLB entries) and cache lines than a point's 8 levels would.
+    pub fn encode_many(&self, points: &[Vec3], out: &mut [f32]) {
+        let f = self.shape.features;
+        let e_len = self.shape.encoded_len();
+        let units: Vec<Vec3> = points.iter().map(|&p| self.unit(p)).collect();
+        for l in 0..self.shape.levels {
+            for (i, &u) in units.iter().enumerate() {
+                let (rows, ws) = self.corners(u, l);
+                let e = &mut out[i * e_len + l * f..i * e_len + (l + 1) * f];
+                e.iter_mut().for_each(|x| *x = 0.0);
+                for b in 0..8 {
+                    let row = &self.table[rows[b] as usize * f..(rows[b] as usize + 1) * f];
+                    for k in 0..f {
+                        e[k] += ws[b] * row[k];
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// The view-direction encoding of SEMANTICS.md section 6 (`sin3cos3`, no pi) of a unit `d`.
 #[inline]
 pub fn encode_dir(d: Vec3, freqs: usize, out: &mut [f32]) {

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use nerf_asset_core::reference::sigmoid;
 
-use super::{forward_sample, layer_bwd, layer_offsets, vdep_logits, CpuKernels, Scratch, CHUNK};
+use super::{forward_mlps, layer_bwd, layer_offsets, vdep_logits, CpuKernels, Scratch, CHUNK};
 use crate::net::{Network, MAX_WIDTH};
 
 /// The gradient of the loss with respect to one sample's outputs: its raw density `s[0]` and
@@ -40,10 +40,13 @@ fn chunk_bwd(
     let so = net.shape.spatial_out();
     let nf = so - 4;
     let mut ds = [0.0f32; MAX_WIDTH];
-    for (j, ((&p, &d), gr)) in points.iter().zip(dirs).zip(grads).enumerate() {
+    let mut enc = vec![0.0f32; points.len() * e_len];
+    net.encode_many(points, &mut enc);
+    for (j, (&d, gr)) in dirs.iter().zip(grads).enumerate() {
         let live_vdep = !net.vdep_frozen && gr.d_rgb.iter().any(|&x| x != 0.0);
         let dir = (!net.vdep_frozen).then(|| d.normalize_or_zero());
-        forward_sample(net, p, dir, &mut sc);
+        sc.spatial[0][..e_len].copy_from_slice(&enc[j * e_len..(j + 1) * e_len]);
+        forward_mlps(net, dir, &mut sc);
         let s = sc.spatial[ns];
         ds[..so].iter_mut().for_each(|x| *x = 0.0);
         ds[0] = gr.d_s0;
@@ -138,36 +141,6 @@ impl CpuKernels {
                 *a += b;
             }
         }
-        self.step += 1;
-        let step = self.step;
-        let t = net.shape.table_size;
-        let f = net.shape.features;
-        let d_enc = &self.d_enc;
-        self.table_grad
-            .par_chunks_mut(t * f)
-            .zip(self.stamp.par_chunks_mut(t))
-            .zip(self.touched.par_iter_mut())
-            .enumerate()
-            .for_each(|(l, ((grad, stamp), touched))| {
-                let base = (l * t) as u32;
-                for (i, &p) in points.iter().enumerate() {
-                    let g = &d_enc[i * e_len + l * f..i * e_len + (l + 1) * f];
-                    if g.iter().all(|&x| x == 0.0) {
-                        continue;
-                    }
-                    let (rows, ws) = net.corners(net.unit(p), l);
-                    for b in 0..8 {
-                        let r = (rows[b] - base) as usize;
-                        if stamp[r] != step {
-                            stamp[r] = step;
-                            touched.push(r as u32);
-                        }
-                        let gr = &mut grad[r * f..(r + 1) * f];
-                        for k in 0..f {
-                            gr[k] += ws[b] * g[k];
-                        }
-                    }
-                }
-            });
+        self.scatter(net, points);
     }
 }
