@@ -161,13 +161,9 @@ mod tests {
 
     /// Sparse runs of high values in a zero grid.
     fn sparse_grid(shape: [usize; 3], seed: u64) -> Grid {
-        let mut s = seed;
-        let mut next = move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 33) as usize
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut next = move || rng.gen::<u32>() as usize;
         let n: usize = shape.iter().product();
         let mut data = vec![0u8; n];
         for _ in 0..3 {

@@ -7,7 +7,7 @@ use std::time::Instant;
 use glam::Vec3;
 use nerf_asset_core::{Backend, Camera, Conventions, Model};
 use nerf_asset_cpu::Cpu;
-use nerf_asset_testkit::shapes::{random_asset, Shapes, SplitMix};
+use nerf_asset_testkit::shapes::{random_asset, Seeded, Shapes};
 
 fn cpu_seconds() -> f64 {
     let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
@@ -63,7 +63,7 @@ fn main() {
     let c = m.core();
     let n = 1 << 16;
     let cam = Camera::look_at(Vec3::new(1.0, -1.0, 1.414), Vec3::ZERO, 50.0, 800, 800);
-    let mut rng = SplitMix(7);
+    let mut rng = Seeded::new(7);
     let (mut coh, mut dirs) = (Vec::new(), Vec::new());
     while coh.len() < n {
         let d = cam.ray_dir(rng.uniform(200.0, 600.0), rng.uniform(200.0, 600.0));

@@ -9,7 +9,7 @@ use nerf_asset_core::reference::{
 };
 use nerf_asset_core::*;
 use nerf_asset_cpu::Cpu;
-use nerf_asset_testkit::shapes::{layer, random_asset, Shapes, SplitMix};
+use nerf_asset_testkit::shapes::{layer, random_asset, Seeded, Shapes};
 
 fn prepare(asset: &Asset, c: &Conventions) -> nerf_asset_cpu::CpuModel {
     Cpu::new()
@@ -18,7 +18,7 @@ fn prepare(asset: &Asset, c: &Conventions) -> nerf_asset_cpu::CpuModel {
 }
 
 fn points(n: usize, seed: u64, r: f32) -> Vec<Vec3> {
-    let mut rng = SplitMix(seed);
+    let mut rng = Seeded::new(seed);
     (0..n)
         .map(|_| Vec3::new(rng.uniform(-r, r), rng.uniform(-r, r), rng.uniform(-r, r)))
         .collect()

@@ -4,24 +4,25 @@
 
 use half::f16;
 use nerf_asset_format::{mlp, Asset, Grid, HashGrid, Layer, Optional};
+use rand::{Rng, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde_json::Map;
 
-/// SplitMix64: a tiny seeded generator, so tests need no RNG dependency.
+/// The workspace's one seeded generator (ChaCha8, as everywhere else) with the two draws the
+/// tests and benches use.
 #[derive(Debug, Clone)]
-pub struct SplitMix(pub u64);
+pub struct Seeded(ChaCha8Rng);
 
-impl SplitMix {
+impl Seeded {
+    pub fn new(seed: u64) -> Seeded {
+        Seeded(ChaCha8Rng::seed_from_u64(seed))
+    }
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     /// Uniform in [lo, hi).
     pub fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
-        let x = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
-        lo + (hi - lo) * x
+        lo + (hi - lo) * self.0.gen::<f32>()
     }
 }
 
@@ -74,7 +75,7 @@ impl Shapes {
     }
 }
 
-fn layers(rng: &mut SplitMix, n_in: usize, outs: &[usize]) -> Vec<Layer> {
+fn layers(rng: &mut Seeded, n_in: usize, outs: &[usize]) -> Vec<Layer> {
     let mut n = n_in;
     outs.iter()
         .map(|&o| {
@@ -100,7 +101,7 @@ pub fn layer(logical: &[f32], bias: Vec<f32>, n_in: usize, n_out: usize) -> Laye
 
 /// Seeded random weights and table; density grid with about half the nodes empty.
 pub fn random_asset(shapes: &Shapes, seed: u64) -> Asset {
-    let mut rng = SplitMix(seed);
+    let mut rng = Seeded::new(seed);
     let s = shapes;
     let table = (0..s.levels * s.table_size * s.features)
         .map(|_| f16::from_f32(rng.uniform(-1.0, 1.0)))

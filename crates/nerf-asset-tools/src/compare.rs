@@ -188,19 +188,13 @@ fn float_row(fixture: &str, stage: &str, a: &[f32], b: &[f32], abs: f32, rel: f3
     )
 }
 
-/// Deterministic points uniformly in the box `[lo, hi]` (SplitMix64, so no RNG crate and no
-/// state to share): the probe points of `compare` and of the CLI's `bench`.
+/// Deterministic points uniformly in the box `[lo, hi]` (seeded ChaCha8, no state to share):
+/// the probe points of `compare` and of the CLI's `bench`.
 pub fn uniform_points(seed: u64, n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
-    let mut s = seed;
-    let mut next = move || {
-        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = s;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
-    };
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     (0..n)
-        .map(|_| lo + Vec3::new(next(), next(), next()) * (hi - lo))
+        .map(|_| lo + Vec3::new(rng.gen(), rng.gen(), rng.gen()) * (hi - lo))
         .collect()
 }
 

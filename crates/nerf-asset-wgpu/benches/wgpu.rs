@@ -23,7 +23,7 @@ use glam::Vec3;
 use nerf_asset_core::{
     resolve_orbit, Asset, Backend, Camera, CameraRequest, Conventions, Model, RenderOptions,
 };
-use nerf_asset_testkit::shapes::{random_asset, solid_box, Shapes, SplitMix};
+use nerf_asset_testkit::shapes::{random_asset, solid_box, Seeded, Shapes};
 use nerf_asset_wgpu::Wgpu;
 
 fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
@@ -34,7 +34,7 @@ fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
 }
 
 fn points(m: &Model, n: usize, seed: u64) -> Vec<Vec3> {
-    let mut rng = SplitMix(seed);
+    let mut rng = Seeded::new(seed);
     (0..n)
         .map(|_| {
             Vec3::new(

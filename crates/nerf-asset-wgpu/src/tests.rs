@@ -5,21 +5,22 @@ use glam::{UVec3, Vec3};
 use half::f16;
 use nerf_asset_core::{reference, Backend, Control, Conventions, GridMode, Model};
 use nerf_asset_format::{Asset, Grid, HashGrid, Layer, Optional};
+use nerf_asset_testkit::shapes::Seeded;
 
 use crate::Wgpu;
 
-struct Lcg(u64);
-impl Lcg {
+/// Seeded values uniform in [-1, 1) from the workspace's one generator.
+struct Sym(Seeded);
+impl Sym {
+    fn new(seed: u64) -> Sym {
+        Sym(Seeded::new(seed))
+    }
     fn next(&mut self) -> f32 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+        self.0.uniform(-1.0, 1.0)
     }
 }
 
-fn layer(rng: &mut Lcg, n_in: usize, n_out: usize) -> Layer {
+fn layer(rng: &mut Sym, n_in: usize, n_out: usize) -> Layer {
     Layer {
         weight: (0..n_in * n_out).map(|_| rng.next() * 0.5).collect(),
         weight_shape: vec![n_in as u64, n_out as u64],
@@ -29,7 +30,7 @@ fn layer(rng: &mut Lcg, n_in: usize, n_out: usize) -> Layer {
 }
 
 fn tiny(table_size: usize) -> Asset {
-    let mut rng = Lcg(7);
+    let mut rng = Sym::new(7);
     let (l, f) = (2, 2);
     Asset {
         hash_grid: HashGrid {
@@ -75,7 +76,7 @@ fn backend() -> Option<Wgpu> {
 }
 
 fn pts(n: usize) -> Vec<Vec3> {
-    let mut rng = Lcg(11);
+    let mut rng = Sym::new(11);
     (0..n)
         .map(|_| Vec3::new(rng.next(), rng.next(), rng.next()) * 1.1)
         .collect()

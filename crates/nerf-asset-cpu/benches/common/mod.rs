@@ -4,7 +4,7 @@
 use glam::Vec3;
 use nerf_asset_core::{Backend, Camera, Conventions, Model};
 use nerf_asset_cpu::{Cpu, CpuModel};
-use nerf_asset_testkit::shapes::{random_asset, Shapes, SplitMix};
+use nerf_asset_testkit::shapes::{random_asset, Seeded, Shapes};
 
 /// Points per measured batch.
 pub const N: usize = 1 << 16;
@@ -26,7 +26,7 @@ pub fn full_random(cpu: &Cpu) -> CpuModel {
 pub fn coherent(m: &CpuModel) -> (Vec<Vec3>, Vec<Vec3>) {
     let c = m.core();
     let cam = Camera::look_at(Vec3::new(1.0, -1.0, 1.414), Vec3::ZERO, 50.0, 800, 800);
-    let mut rng = SplitMix(7);
+    let mut rng = Seeded::new(7);
     let (mut pts, mut dirs) = (Vec::with_capacity(N), Vec::with_capacity(N));
     while pts.len() < N {
         let d = cam.ray_dir(rng.uniform(200.0, 600.0), rng.uniform(200.0, 600.0));
@@ -43,7 +43,7 @@ pub fn coherent(m: &CpuModel) -> (Vec<Vec3>, Vec<Vec3>) {
 
 /// Uniformly random points in the box, random directions.
 pub fn uniform(n: usize) -> (Vec<Vec3>, Vec<Vec3>) {
-    let mut rng = SplitMix(8);
+    let mut rng = Seeded::new(8);
     let mut v = || {
         Vec3::new(
             rng.uniform(-1.0, 1.0),
