@@ -24,6 +24,9 @@ pub enum FitError {
     /// The mesh could not be read (the message names the file).
     #[error(transparent)]
     Mesh(#[from] crate::mesh::MeshError),
+    /// A transforms.json or one of its images could not be used (the message names it).
+    #[error(transparent)]
+    Poses(#[from] crate::poses::PosesError),
     /// The held-out evaluation failed.
     #[error(transparent)]
     Eval(#[from] crate::eval::EvalError),

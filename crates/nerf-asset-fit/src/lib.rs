@@ -20,6 +20,7 @@ pub use kernels::{
 };
 pub use net::{NetShape, Network, Preset};
 pub mod analytic;
+pub mod coarse;
 pub mod distill;
 pub mod eval;
 pub mod export;
@@ -31,6 +32,7 @@ pub mod metrics;
 pub mod poses;
 pub mod procedural;
 pub mod reference;
+pub mod request;
 
 pub use mesh::{Mesh, MeshError};
 pub use mesh_oracle::{Appearance, LightRig, MeshOracle};

@@ -7,6 +7,7 @@ use std::path::Path;
 use nerf_asset::{Conventions, Engine};
 use nerf_asset_format::Asset;
 
+use crate::coarse;
 use crate::distill::{fit_surface, Appearance, FitControl, FitOptions, FitReport};
 use crate::error::FitError;
 use crate::eval;
@@ -66,12 +67,14 @@ pub fn fit_mesh(
         check_held_out(h)?;
     }
     let mesh = Mesh::open(path)?;
+    let coarse = coarse::simplify(&mesh.positions, &mesh.triangles, coarse::MAX_FACES);
     let appearance = match opt.appearance {
         Appearance::Unlit => mesh_oracle::Appearance::Unlit,
         Appearance::Lit => mesh_oracle::Appearance::Lit,
     };
     let oracle = MeshOracle::new(mesh, appearance);
-    let (asset, report) = fit_surface(&oracle, opt, control)?;
+    let (mut asset, report) = fit_surface(&oracle, opt, control)?;
+    asset.mesh = Some(coarse.to_field());
     let held_out = match held_out {
         Some(h) if h.views > 0 => {
             let t = std::time::Instant::now();
@@ -99,6 +102,7 @@ pub fn fit_mesh(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::coarse;
     use crate::distill::Budget;
     use crate::net::Preset;
     use crate::procedural::checker_sphere;
@@ -139,6 +143,23 @@ mod tests {
         .unwrap();
         let v = nerf_asset_format::validate_asset(&fit.asset, 0);
         assert!(!v.has_errors(), "{:?}", v.errors().collect::<Vec<_>>());
+        // The coarse mesh: the input (under the bound already) on the surface, in the bbox.
+        let m = fit.asset.mesh.as_ref().expect("a coarse mesh");
+        assert!(!m.faces.is_empty() && m.faces.len() / 3 <= coarse::MAX_FACES);
+        let (lo, hi) = (
+            fit.asset.optional.bbox_min_xzy.unwrap(),
+            fit.asset.optional.bbox_max_xzy.unwrap(),
+        );
+        for p in m.verts.chunks(3) {
+            let p = glam::Vec3::new(p[0].to_f32(), p[1].to_f32(), p[2].to_f32());
+            // f16 keeps 11 bits: 0.5 within 2.5e-4.
+            assert!((p.length() - 0.5).abs() < 1e-3, "{p} off the sphere");
+            assert!(p.cmpge(lo.into()).all() && p.cmple(hi.into()).all(), "{p}");
+        }
+        assert!(m
+            .faces
+            .iter()
+            .all(|&i| i >= 0 && (i as usize) < m.verts.len() / 3));
         let h = fit.held_out.unwrap();
         // 40 steps give a blurred ball: measured 15.1 dB / SSIM 0.24 (seeded, and the same
         // on any thread count); the floors leave 2 dB and 0.08 for other CPUs' libm.
