@@ -163,13 +163,12 @@ export function orbitCamera(o, width, height) {
 }
 
 /// SEMANTICS.md section 10 supersampling, as nerf-asset-core's `ray::stratum_offset`: the
-/// centre `(s + 0.5) / n` of stratum `s` of `n` (the browser test checks the accumulated
-/// frames against the CPU's spp frame).
+/// centre `(s + 0.5) / n` of stratum `s` of `n`.
 export function stratumOffset(s, n) {
   return f(f(s + 0.5) / n);
 }
 
-/// The engine's sub-pixel sample positions, as `ray::subpixel`.
+/// The engine's sub-pixel sample positions, as `ray::subpixel` (checked by selfCheck).
 export function subpixel(px, py, sx, sy, n) {
   return [f(px + stratumOffset(sx, n)), f(py + stratumOffset(sy, n))];
 }
@@ -255,7 +254,7 @@ export function maxRounds(costs, s) {
 }
 
 /// Compares this file's functions with the values Rust computed (web/gen/layout.js: q_tau,
-/// tone, orbit camera, clamping, the round budget):
+/// tone, orbit camera, clamping, sub-pixel positions, the round budget):
 /// returns a list of mismatches (empty when all agree within 1e-6 relative).
 export function selfCheck() {
   const bad = [];
@@ -276,6 +275,10 @@ export function selfCheck() {
     const ours = clampOrbit({ camera: { distRange: r.dist, elevRange: r.elev, azimRange: r.azim } }, c.orbit);
     for (const k of ["dist", "elev", "azim"])
       if (!close(f(ours[k]), c.clamped[k])) bad.push(`clampOrbit(${JSON.stringify(r)}, ${JSON.stringify(c.orbit)}).${k} = ${ours[k]}, Rust ${c.clamped[k]}`);
+  }
+  for (const [px, py, sx, sy, n, x, y] of LAYOUT.reference.subpixel) {
+    const ours = subpixel(px, py, sx, sy, n);
+    if (ours[0] !== x || ours[1] !== y) bad.push(`subpixel(${px}, ${py}, ${sx}, ${sy}, ${n}) = ${ours}, Rust ${[x, y]}`);
   }
   for (const c of LAYOUT.reference.round_budget) {
     const ours = waveCosts(c.model);

@@ -240,7 +240,22 @@ fn reference() -> Result<Value> {
     Ok(json!({
         "q_tau": q_tau, "tone": tone, "cameras": cameras,
         "clamp": clamp_reference(), "round_budget": round_budget_reference()?,
+        "subpixel": subpixel_reference(),
     }))
+}
+
+/// The engine's sub-pixel sample positions (`ray::subpixel`, stratum centres of an n x n
+/// grid) as `[px, py, sx, sy, n, x, y]`: the page's progressive accumulation renders the
+/// same strata one frame at a time.
+fn subpixel_reference() -> Value {
+    let mut out = Vec::new();
+    for n in 1..=4u32 {
+        for (sx, sy) in [(0, 0), (n - 1, 0), (0, n - 1), (n / 2, n.div_ceil(2) % n)] {
+            let (x, y) = nerf_asset_core::ray::subpixel(3, 5, sx, sy, n);
+            out.push(json!([3, 5, sx, sy, n, x, y]));
+        }
+    }
+    Value::Array(out)
 }
 
 /// The facade's orbit clamping (`CameraRanges::clamp`) for ranges that wrap and ranges that
@@ -357,4 +372,30 @@ fn layout() -> Result<Value> {
         "defaults": defaults_json(),
         "reference": reference()?,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    /// The committed web/gen matches what `cargo xtask web` writes (as `--check`), naming the
+    /// first line that differs.
+    #[test]
+    fn committed_gen_is_fresh() {
+        let root = crate::root();
+        for (rel, text) in super::generate().expect("web/gen generates") {
+            let disk = std::fs::read_to_string(root.join(&rel)).expect("web/gen is committed");
+            let first = disk
+                .lines()
+                .zip(text.lines())
+                .enumerate()
+                .find(|(_, (a, b))| a != b);
+            if let Some((i, (a, b))) = first {
+                panic!(
+                    "{}:{}: committed {a:?}, generated {b:?}",
+                    rel.display(),
+                    i + 1
+                );
+            }
+            assert_eq!(disk, text, "{} differs in length", rel.display());
+        }
+    }
 }
