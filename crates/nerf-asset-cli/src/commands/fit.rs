@@ -8,8 +8,8 @@ use std::time::Instant;
 
 use anyhow::Result;
 use nerf_asset::format::Document;
-use nerf_asset_fit::distill::{Appearance, Budget, FitControl, FitOptions, FitProgress};
-use nerf_asset_fit::mesh_fit::{fit_mesh, HeldOut};
+use nerf_asset_fit::distill::{Appearance, FitControl, FitProgress};
+use nerf_asset_fit::request::MeshRequest;
 use nerf_asset_fit::{FitError, Preset};
 
 use crate::exit::Status;
@@ -36,6 +36,15 @@ pub enum PresetArg {
     Small,
     /// The spec's default sizes (8 x 524288 x 4, resolutions 80..1186).
     Default,
+}
+
+impl From<PresetArg> for Preset {
+    fn from(p: PresetArg) -> Preset {
+        match p {
+            PresetArg::Small => Preset::Small,
+            PresetArg::Default => Preset::Default,
+        }
+    }
 }
 
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
@@ -107,26 +116,20 @@ fn run_mesh(a: &MeshArgs) -> Result<Status> {
     if let Some(r) = &a.report {
         output::check_writable(r, &[&a.mesh, &a.output], overwrite)?;
     }
-    let preset = match a.preset {
-        PresetArg::Small => Preset::Small,
-        PresetArg::Default => Preset::Default,
+    let request = MeshRequest {
+        preset: a.preset.into(),
+        steps: a.steps,
+        seconds: a.seconds,
+        seed: a.seed,
+        appearance: match a.appearance {
+            AppearanceArg::Unlit => Appearance::Unlit,
+            AppearanceArg::Lit => Appearance::Lit,
+        },
+        batch: a.batch,
+        threads: a.threads,
+        eval_views: a.eval_views,
+        eval_size: a.eval_size,
     };
-    let appearance = match a.appearance {
-        AppearanceArg::Unlit => Appearance::Unlit,
-        AppearanceArg::Lit => Appearance::Lit,
-    };
-    let mut opt = FitOptions::preset(preset);
-    opt.budget = match (a.steps, a.seconds) {
-        (Some(n), _) => Budget::Steps(n),
-        (None, Some(s)) => Budget::Seconds(s),
-        (None, None) => Budget::Seconds(60.0),
-    };
-    opt.seed = a.seed;
-    opt.appearance = appearance;
-    opt.threads = a.threads;
-    if let Some(b) = a.batch {
-        opt.batch = b;
-    }
 
     let bar = progress::bar(1000, "fit");
     let last_msg = Mutex::new(Instant::now());
@@ -157,44 +160,29 @@ fn run_mesh(a: &MeshArgs) -> Result<Status> {
         cancel: Some(crate::cancel::token()),
         progress: Some(&on_progress),
     };
-    let held_out = (a.eval_views > 0).then_some(HeldOut {
-        views: a.eval_views,
-        size: a.eval_size,
-    });
-    let fit = fit_mesh(&a.mesh, &opt, held_out, &control).map_err(cancelled)?;
+    let fit = request.run(&a.mesh, &control).map_err(cancelled)?;
     bar.finish_and_clear();
     crate::cancel::check()?;
-    let (asset, report) = (fit.asset, fit.report);
-    let (psnr, ssim, eval_seconds) = fit
+    let (psnr, ssim) = fit
         .held_out
-        .map_or((f64::NAN, f64::NAN, 0.0), |h| (h.psnr, h.ssim, h.seconds));
+        .map_or((f64::NAN, f64::NAN), |h| (h.psnr, h.ssim));
 
-    let doc = Document::from_asset(asset);
+    let doc = Document::from_asset(fit.asset.clone());
     output::write_atomic(&a.output, &doc.to_bytes_for(&a.output)?, overwrite)?;
     if let Some(r) = &a.report {
-        let json = serde_json::json!({
-            "mesh": a.mesh.display().to_string(),
-            "output": a.output.display().to_string(),
-            "preset": format!("{:?}", a.preset).to_lowercase(),
-            "appearance": format!("{:?}", a.appearance).to_lowercase(),
-            "seed": a.seed,
-            "batch": opt.batch,
-            "fit": report,
-            "eval": {
-                "views": a.eval_views,
-                "size": a.eval_size,
-                "psnr": finite(psnr),
-                "ssim": finite(ssim),
-                "seconds": eval_seconds,
-            },
-            "total_seconds": start.elapsed().as_secs_f64(),
-        });
+        let json = request.report(
+            &a.mesh,
+            Some(&a.output),
+            &fit,
+            start.elapsed().as_secs_f64(),
+        );
         output::write_atomic(
             r,
             serde_json::to_string_pretty(&json)?.as_bytes(),
-            output::Overwrite::from_force(a.force),
+            overwrite,
         )?;
     }
+    let report = fit.report;
     let size = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
     let held_out = if a.eval_views > 0 {
         format!(
@@ -214,13 +202,4 @@ fn run_mesh(a: &MeshArgs) -> Result<Status> {
         report.threads,
     );
     Ok(Status::Success)
-}
-
-/// NaN is not JSON: absent figures are null.
-fn finite(v: f64) -> serde_json::Value {
-    if v.is_finite() {
-        serde_json::json!(v)
-    } else {
-        serde_json::Value::Null
-    }
 }

@@ -6,14 +6,10 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use nerf_asset::format::Document;
-use nerf_asset::{Conventions, Engine};
-use nerf_asset_fit::distill::Budget;
-use nerf_asset_fit::images::{
-    fit_images, Background, ImageSet, ImagesControl, ImagesOptions, ImagesProgress,
-};
-use nerf_asset_fit::{eval, Dataset, Preset};
+use nerf_asset_fit::images::{Background, ImagesControl, ImagesProgress};
+use nerf_asset_fit::request::ImagesRequest;
 
 use super::fit::{cancelled, PresetArg};
 use crate::exit::Status;
@@ -67,15 +63,6 @@ pub struct ImagesArgs {
     pub force: bool,
 }
 
-/// NaN is not JSON: absent figures are null.
-fn finite(v: f64) -> serde_json::Value {
-    if v.is_finite() {
-        serde_json::json!(v)
-    } else {
-        serde_json::Value::Null
-    }
-}
-
 pub fn run_images(a: &ImagesArgs) -> Result<Status> {
     let start = Instant::now();
     output::require_gltf(&a.output)?;
@@ -84,34 +71,21 @@ pub fn run_images(a: &ImagesArgs) -> Result<Status> {
     if let Some(r) = &a.report {
         output::check_writable(r, &[&a.transforms, &a.output], overwrite)?;
     }
-    let mut opt = ImagesOptions::preset(match a.preset {
-        PresetArg::Small => Preset::Small,
-        PresetArg::Default => Preset::Default,
-    });
-    opt.budget = match (a.steps, a.seconds) {
-        (Some(n), _) => Budget::Steps(n),
-        (None, Some(s)) => Budget::Seconds(s),
-        (None, None) => Budget::Seconds(60.0),
+    let request = ImagesRequest {
+        test: a.test.clone(),
+        val: a.val.clone(),
+        views: a.views,
+        preset: a.preset.into(),
+        steps: a.steps,
+        seconds: a.seconds,
+        seed: a.seed,
+        background: match a.background {
+            BackgroundArg::White => Background::White,
+            BackgroundArg::Black => Background::Black,
+            BackgroundArg::Random => Background::Random,
+        },
+        threads: a.threads,
     };
-    opt.seed = a.seed;
-    opt.threads = a.threads;
-    opt.background = match a.background {
-        BackgroundArg::White => Background::White,
-        BackgroundArg::Black => Background::Black,
-        BackgroundArg::Random => Background::Random,
-    };
-    let which = |n: usize| (a.views > 0).then(|| (0..a.views.min(n)).collect::<Vec<_>>());
-    let set = ImageSet::open(&a.transforms)?;
-    let test = a.test.as_ref().map(ImageSet::open).transpose()?;
-    // Fail on a test camera the engine cannot render before training, not after.
-    for t in test.iter() {
-        eval::dataset_views(&t.dataset, which(t.dataset.frames.len()).as_deref())?;
-    }
-    let val = a.val.as_ref().map(Dataset::open).transpose()?;
-    if let Some(v) = &val {
-        v.check_images()?;
-        eval::dataset_views(v, which(v.frames.len()).as_deref())?;
-    }
 
     let bar = progress::bar(1000, "fit");
     let last_msg = Mutex::new(Instant::now());
@@ -147,55 +121,32 @@ pub fn run_images(a: &ImagesArgs) -> Result<Status> {
         cancel: Some(crate::cancel::token()),
         progress: Some(&on_progress),
     };
-    let (asset, report) = fit_images(&set, test.as_ref(), &opt, &control).map_err(cancelled)?;
+    let fit = request.run(&a.transforms, &control).map_err(cancelled)?;
     bar.finish_and_clear();
     crate::cancel::check()?;
 
-    // Held-out views through the engine, against the ground truth over the asset's background.
-    let t_eval = Instant::now();
-    let mut scene = Engine::cpu().prepare(&asset, &Conventions::default())?;
-    let options = scene.default_options();
-    let mut score = |ds: &Dataset| -> Result<(f64, f64, usize)> {
-        let w = which(ds.frames.len());
-        let r = eval::evaluate_dataset(&mut scene, ds, w.as_deref(), &options, false)
-            .with_context(|| format!("{}: evaluation", ds.path.display()))?;
-        Ok((r.mean_psnr(), r.mean_ssim(), r.views.len()))
-    };
-    let test_score = test.as_ref().map(|t| score(&t.dataset)).transpose()?;
-    crate::cancel::check()?;
-    let val_score = val.as_ref().map(&mut score).transpose()?;
-    let eval_seconds = t_eval.elapsed().as_secs_f64();
-    crate::cancel::check()?;
-
-    let doc = Document::from_asset(asset);
+    let doc = Document::from_asset(fit.asset.clone());
     output::write_atomic(&a.output, &doc.to_bytes_for(&a.output)?, overwrite)?;
-    let js = |s: Option<(f64, f64, usize)>| match s {
-        Some((p, q, n)) => serde_json::json!({"psnr": finite(p), "ssim": finite(q), "views": n}),
-        None => serde_json::Value::Null,
-    };
     if let Some(r) = &a.report {
-        let json = serde_json::json!({
-            "transforms": a.transforms.display().to_string(),
-            "output": a.output.display().to_string(),
-            "preset": format!("{:?}", a.preset).to_lowercase(),
-            "background": format!("{:?}", a.background).to_lowercase(),
-            "seed": a.seed,
-            "samples_per_step": opt.samples_per_step,
-            "fit": report,
-            "test": js(test_score),
-            "val": js(val_score),
-            "eval_seconds": eval_seconds,
-            "total_seconds": start.elapsed().as_secs_f64(),
-        });
+        let json = request.report(
+            &a.transforms,
+            Some(&a.output),
+            &fit,
+            start.elapsed().as_secs_f64(),
+        );
         output::write_atomic(
             r,
             serde_json::to_string_pretty(&json)?.as_bytes(),
-            output::Overwrite::from_force(a.force),
+            overwrite,
         )?;
     }
+    let (report, test_score) = (fit.report, fit.test);
     let size = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
     let held_out = match test_score {
-        Some((p, q, n)) => format!(", test PSNR {p:.2} dB / SSIM {q:.4} on {n} views"),
+        Some(t) => format!(
+            ", test PSNR {:.2} dB / SSIM {:.4} on {} views",
+            t.psnr, t.ssim, t.views
+        ),
         None => String::new(),
     };
     println!(
