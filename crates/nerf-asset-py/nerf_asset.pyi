@@ -8,7 +8,7 @@ the CPU).
 
 from os import PathLike
 from pathlib import Path
-from typing import Any, Dict, List, Literal, Optional, Sequence, Tuple, Union, overload
+from typing import Any, Callable, Dict, List, Literal, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -63,6 +63,9 @@ class Asset:
     @property
     def conventions(self) -> Dict[str, Any]:
         """The conventions this asset runs under (SEMANTICS.md names)."""
+    @property
+    def fit_report(self) -> Optional[Dict[str, Any]]:
+        """The figures of the fit that made this asset (the CLI's --report dict); None for an opened file."""
     def query(
         self,
         points: npt.ArrayLike,
@@ -184,3 +187,37 @@ def save_png(
     overwrite: bool = False,
 ) -> None:
     """Write (H, W) or (H, W, 1..4) values in [0, 1] as a PNG, quantized as `nerf-asset render` does."""
+
+Progress = Callable[[Dict[str, Any]], Any]
+
+def fit_mesh(
+    path: StrPath,
+    *,
+    preset: Literal["small", "default"] = "small",
+    steps: Optional[int] = None,
+    seconds: Optional[float] = None,
+    seed: int = 0,
+    appearance: Literal["unlit", "lit"] = "unlit",
+    batch: Optional[int] = None,
+    threads: int = 0,
+    eval_views: int = 20,
+    eval_size: int = 200,
+    progress: Optional[Progress] = None,
+) -> Asset:
+    """Distil a textured mesh (.glb, .gltf, .obj) into an asset as `nerf-asset fit mesh` does; not saved (call save). progress(dict) per step and bake stage; an exception it raises cancels the fit."""
+
+def fit_images(
+    transforms: StrPath,
+    *,
+    test: Optional[StrPath] = None,
+    val: Optional[StrPath] = None,
+    views: int = 0,
+    preset: Literal["small", "default"] = "small",
+    steps: Optional[int] = None,
+    seconds: Optional[float] = None,
+    seed: int = 0,
+    background: Literal["white", "black", "random"] = "white",
+    threads: int = 0,
+    progress: Optional[Progress] = None,
+) -> Asset:
+    """Train an asset on posed images (transforms.json) as `nerf-asset fit images` does; not saved (call save). progress(dict) per step and bake stage; an exception it raises cancels the fit."""

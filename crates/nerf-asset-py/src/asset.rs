@@ -34,6 +34,8 @@ pub struct Asset {
     size: u64,
     wall: Duration,
     scenes: Scenes,
+    /// The report of the fit that made this asset (`fit_mesh`, `fit_images`), else None.
+    fit_report: Option<Py<PyAny>>,
 }
 
 impl Asset {
@@ -53,7 +55,14 @@ impl Asset {
             size,
             wall,
             scenes: Scenes::default(),
+            fit_report: None,
         }
+    }
+
+    /// The asset with the report of the fit that made it.
+    pub fn with_fit_report(mut self, report: Py<PyAny>) -> Asset {
+        self.fit_report = Some(report);
+        self
     }
 
     fn path(&self) -> &Path {
@@ -244,6 +253,13 @@ impl Asset {
             PyValueError::new_err(format!("conventions cannot be written as JSON: {e}"))
         })?;
         json_to_py(py, &v)
+    }
+
+    /// The figures of the fit that made this asset (`fit_mesh`, `fit_images`: the dict the
+    /// CLI's `--report` writes), or None for an opened file.
+    #[getter]
+    fn fit_report(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        self.fit_report.as_ref().map(|r| r.clone_ref(py))
     }
 
     fn __repr__(&self) -> String {

@@ -12,6 +12,7 @@
 mod asset;
 mod engines;
 mod errors;
+mod fit;
 mod interrupt;
 mod save;
 
@@ -218,6 +219,8 @@ fn nerf_asset_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(adapters, m)?)?;
     m.add_function(wrap_pyfunction!(save_png, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::fit_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::fit_images, m)?)?;
     m.add_class::<Asset>()?;
     errors::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -134,6 +134,7 @@ def test_return_values_match_the_stub(tmp_path):
         ("Asset", "info"): lambda: a.info,
         ("Asset", "warnings"): lambda: a.warnings,
         ("Asset", "conventions"): lambda: a.conventions,
+        ("Asset", "fit_report"): lambda: a.fit_report,
         ("Asset", "query"): lambda: a.query(pts, pts + 1, backend="cpu"),
         ("Asset", "render"): lambda: a.render(8, 6, backend="cpu"),
         ("Asset", "render depth"): lambda: a.render(8, 6, depth=True, backend="cpu"),
