@@ -67,14 +67,16 @@ pub fn fit_mesh(
         check_held_out(h)?;
     }
     let mesh = Mesh::open(path)?;
-    let coarse = coarse::simplify(&mesh.positions, &mesh.triangles, coarse::MAX_FACES);
+    // Before training: a mesh whose coordinates f16 cannot store fails now, not after it.
+    let coarse = coarse::coarse_mesh(&mesh.positions, &mesh.triangles, coarse::MAX_FACES)
+        .map_err(|e| FitError::Source(format!("{}: the coarse mesh: {e}", path.display())))?;
     let appearance = match opt.appearance {
         Appearance::Unlit => mesh_oracle::Appearance::Unlit,
         Appearance::Lit => mesh_oracle::Appearance::Lit,
     };
     let oracle = MeshOracle::new(mesh, appearance);
     let (mut asset, report) = fit_surface(&oracle, opt, control)?;
-    asset.mesh = Some(coarse.to_field());
+    asset.mesh = Some(coarse);
     let held_out = match held_out {
         Some(h) if h.views > 0 => {
             let t = std::time::Instant::now();

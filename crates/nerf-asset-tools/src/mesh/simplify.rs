@@ -33,3 +33,28 @@ pub fn simplify(mesh: &TriMesh, target_faces: usize) -> Result<TriMesh, MeshErro
     result.weld();
     Ok(result)
 }
+
+/// Returns `mesh` with at most `max_faces` faces, always: [`simplify`] first (topology kept),
+/// then, where that stops above the bound (borders, seams, thin parts), meshoptimizer's sloppy
+/// simplifier, which clusters vertices on a grid and reaches any count at the price of the
+/// topology. For a coarse mesh that must fit a budget (a fitted asset's proxy), not for export.
+pub fn simplify_at_most(mesh: &TriMesh, max_faces: usize) -> Result<TriMesh, MeshError> {
+    let simplified = simplify(mesh, max_faces)?;
+    if simplified.face_count() <= max_faces {
+        return Ok(simplified);
+    }
+    let indices: Vec<u32> = simplified.faces.iter().flatten().copied().collect();
+    let bytes: &[u8] = bytemuck::cast_slice(&simplified.positions);
+    let adapter = meshopt::VertexDataAdapter::new(bytes, std::mem::size_of::<[f32; 3]>(), 0)
+        .map_err(|e| MeshError::Simplify(e.to_string()))?;
+    let out = meshopt::simplify_sloppy(&indices, &adapter, max_faces * 3, 1.0, None);
+    let mut result = TriMesh {
+        positions: simplified.positions.clone(),
+        faces: out.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
+    };
+    result.weld();
+    // The sloppy target is a goal, not a promise: drop the excess (never seen in the tests).
+    result.faces.truncate(max_faces);
+    result.weld();
+    Ok(result)
+}

@@ -551,3 +551,30 @@ fn malformed_stored_meshes_are_format_validation_errors() {
         assert!(bad.to_gltf_bytes().is_err());
     }
 }
+
+/// `simplify_at_most` keeps its bound on a mesh that is all border: 4000 separate triangles
+/// down to 100 (meshoptimizer removes whole components here; the sloppy fallback covers the
+/// meshes where it stops above the bound).
+#[test]
+fn simplify_at_most_keeps_its_bound_on_an_all_border_mesh() {
+    let mut mesh = TriMesh::default();
+    for i in 0..4000u32 {
+        let (x, y) = ((i % 64) as f32 * 0.1, (i / 64) as f32 * 0.1);
+        mesh.positions
+            .extend([[x, y, 0.0], [x + 0.05, y, 0.0], [x, y + 0.05, 0.01]]);
+        mesh.faces.push([3 * i, 3 * i + 1, 3 * i + 2]);
+    }
+    let bound = 100;
+    let kept = simplify::simplify(&mesh, bound).unwrap().face_count();
+    let at_most = simplify::simplify_at_most(&mesh, bound).unwrap();
+    assert!(
+        at_most.face_count() <= bound && at_most.face_count() > 0,
+        "{} faces (simplify alone kept {kept})",
+        at_most.face_count()
+    );
+    assert!(at_most
+        .faces
+        .iter()
+        .flatten()
+        .all(|&i| (i as usize) < at_most.positions.len()));
+}
