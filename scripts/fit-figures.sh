@@ -13,7 +13,7 @@ BIN=target/release/nerf-asset
 cargo build --release -q -p nerf-asset-cli
 OUT=target/fit-figures
 mkdir -p "$OUT"
-RUNS=${RUNS:-"duck-small-15 duck-small-60 duck-default-15 duck-default-60 duck-default-300 lego-small-60 lego-default-60 lego-default-300"}
+RUNS=${RUNS:-"duck-small-15 duck-small-60 duck-default-15 duck-default-60 duck-default-300 lego-small-60 lego-default-300 lego-default-600"}
 for run in $RUNS; do
   IFS=- read -r what preset seconds <<<"$run"
   case $what in
