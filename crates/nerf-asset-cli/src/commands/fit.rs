@@ -167,21 +167,16 @@ fn run_mesh(a: &MeshArgs) -> Result<Status> {
         .held_out
         .map_or((f64::NAN, f64::NAN), |h| (h.psnr, h.ssim));
 
-    let doc = Document::from_asset(fit.asset.clone());
-    output::write_atomic(&a.output, &doc.to_bytes_for(&a.output)?, overwrite)?;
-    if let Some(r) = &a.report {
+    let report_json = a.report.as_deref().map(|r| {
         let json = request.report(
             &a.mesh,
             Some(&a.output),
             &fit,
             start.elapsed().as_secs_f64(),
         );
-        output::write_atomic(
-            r,
-            serde_json::to_string_pretty(&json)?.as_bytes(),
-            overwrite,
-        )?;
-    }
+        (r, json)
+    });
+    publish_fit(&a.output, &fit.asset, report_json, overwrite)?;
     let report = fit.report;
     let size = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
     let held_out = if a.eval_views > 0 {
@@ -202,4 +197,24 @@ fn run_mesh(a: &MeshArgs) -> Result<Status> {
         report.threads,
     );
     Ok(Status::Success)
+}
+
+/// Writes a fit's asset to `output` and, when asked, its `--report` JSON, both through the
+/// publish API under `overwrite` (the one ending of `fit mesh` and `fit images`).
+pub(super) fn publish_fit(
+    output: &std::path::Path,
+    asset: &nerf_asset::format::Asset,
+    report: Option<(&std::path::Path, serde_json::Value)>,
+    overwrite: output::Overwrite,
+) -> Result<()> {
+    let doc = Document::from_asset(asset.clone());
+    output::write_atomic(output, &doc.to_bytes_for(output)?, overwrite)?;
+    if let Some((path, json)) = report {
+        output::write_atomic(
+            path,
+            serde_json::to_string_pretty(&json)?.as_bytes(),
+            overwrite,
+        )?;
+    }
+    Ok(())
 }

@@ -7,11 +7,10 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::Result;
-use nerf_asset::format::Document;
 use nerf_asset_fit::images::{Background, ImagesControl, ImagesProgress};
 use nerf_asset_fit::request::ImagesRequest;
 
-use super::fit::{cancelled, PresetArg};
+use super::fit::{cancelled, publish_fit, PresetArg};
 use crate::exit::Status;
 use crate::output;
 use crate::progress::{self, bytes, duration};
@@ -125,21 +124,16 @@ pub fn run_images(a: &ImagesArgs) -> Result<Status> {
     bar.finish_and_clear();
     crate::cancel::check()?;
 
-    let doc = Document::from_asset(fit.asset.clone());
-    output::write_atomic(&a.output, &doc.to_bytes_for(&a.output)?, overwrite)?;
-    if let Some(r) = &a.report {
+    let report_json = a.report.as_deref().map(|r| {
         let json = request.report(
             &a.transforms,
             Some(&a.output),
             &fit,
             start.elapsed().as_secs_f64(),
         );
-        output::write_atomic(
-            r,
-            serde_json::to_string_pretty(&json)?.as_bytes(),
-            overwrite,
-        )?;
-    }
+        (r, json)
+    });
+    publish_fit(&a.output, &fit.asset, report_json, overwrite)?;
     let (report, test_score) = (fit.report, fit.test);
     let size = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
     let held_out = match test_score {
