@@ -64,6 +64,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let root = crate::root();
     let mut steps = Vec::new();
 
+    println!("xtask test: disk: {}", build_disk_note(&root));
     let gpu_note = ensure_lavapipe();
     println!("xtask test: gpu: {gpu_note}");
     let validator = ensure_gltf_validator(&root);
@@ -295,6 +296,37 @@ fn lint(root: &Path) -> Step {
         } else {
             format!("{} ({secs:.0} s)", problems.join("; "))
         },
+    }
+}
+
+/// Turns incremental compilation off for every cargo this run starts (a one-shot build gains
+/// nothing from it, and its session directories were a third of target/), and says how much
+/// disk is left, warning when a cold run may not fit: a full run builds about 8 GB.
+fn build_disk_note(root: &Path) -> String {
+    if std::env::var_os("CARGO_INCREMENTAL").is_none() {
+        std::env::set_var("CARGO_INCREMENTAL", "0");
+    }
+    let out = Command::new("df")
+        .args(["-Pk"])
+        .arg(root)
+        .output()
+        .ok()
+        .filter(|o| o.status.success());
+    let free_kib = out.and_then(|o| {
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        let line = text.lines().nth(1)?.to_string();
+        line.split_whitespace().nth(3)?.parse::<u64>().ok()
+    });
+    match free_kib {
+        Some(k) => {
+            let gib = k as f64 / (1024.0 * 1024.0);
+            if gib < 10.0 {
+                format!("WARNING: only {gib:.1} GiB free; a cold run builds about 8 GB of target/")
+            } else {
+                format!("{gib:.1} GiB free")
+            }
+        }
+        None => "free space unknown (df failed)".into(),
     }
 }
 
