@@ -1,6 +1,6 @@
 //! The compositing backward against finite differences, the bad-dataset cases, and CI-sized
 //! fits of a small dataset rendered from the procedural checker sphere: held-out PSNR floors
-//! through the engine, and a known distorted camera.
+//! through the engine. (A known distorted camera's rays: poses/tests.rs.)
 
 use std::path::{Path, PathBuf};
 

@@ -242,3 +242,84 @@ fn a_pose_matrix_becomes_the_same_camera_as_its_frame() {
     assert!(e.contains("not a rigid transform"), "{e}");
     assert!(camera_from_pose(m, 0.0, 8, 8).is_err());
 }
+
+/// OpenCV's forward model written out here, independently of [`Intrinsics::distort`]:
+/// camera coordinates (x right, y down, z forward) to pixels.
+fn opencv_project(pc: [f64; 3], fl: [f64; 2], c: [f64; 2], k: [f64; 4]) -> (f64, f64) {
+    let (x, y) = (pc[0] / pc[2], pc[1] / pc[2]);
+    let [k1, k2, p1, p2] = k;
+    let r2 = x * x + y * y;
+    let radial = 1.0 + k1 * r2 + k2 * r2 * r2;
+    let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+    let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+    (fl[0] * xd + c[0], fl[1] * yd + c[1])
+}
+
+/// A known distorted camera (strong barrel distortion, tangential terms, non-square pixels,
+/// an off-centre principal point, a tilted pose), read from a transforms.json: every world
+/// point projected into the image by OpenCV's forward model lies on the trainer's ray for
+/// that pixel, out to the image corners; the pinhole ray through the same pixel misses it.
+#[test]
+fn a_known_distorted_camera_gives_rays_through_the_points_it_images() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (64u32, 48u32);
+    let (fl, c) = ([52.0, 49.0], [33.5, 22.25]);
+    let k = [-0.28, 0.07, 0.0015, -0.0025];
+    let eye = Vec3::new(1.2, -3.5, 1.4);
+    let c2w = look_at(eye) * Mat4::from_rotation_z(0.2);
+    let p = write(
+        dir.path(),
+        &json!({"fl_x": fl[0], "fl_y": fl[1], "cx": c[0], "cy": c[1], "w": w, "h": h,
+                "k1": k[0], "k2": k[1], "p1": k[2], "p2": k[3],
+                "frames": [{"file_path": "d.png", "transform_matrix": rows(c2w)}]}),
+    );
+    let f = &Dataset::open(&p).unwrap().frames[0];
+    // The camera's axes in the world: NeRF's camera looks along -Z with y up; OpenCV's along
+    // +Z with y down.
+    let r = glam::Mat3::from_mat4(f.c2w).as_dmat3();
+    let (right, up, back) = (r.x_axis, r.y_axis, r.z_axis);
+    let eye_d = f.eye().as_dvec3();
+    let mut checked = 0;
+    let mut worst_pinhole_px = 0.0f64;
+    for iy in 0..7 {
+        for ix in 0..9 {
+            for depth in [2.0, 4.5] {
+                // Points spread over the undistorted field of view, corners included.
+                let nx = (ix as f64 / 8.0 - 0.5) * 1.15;
+                let ny = (iy as f64 / 6.0 - 0.5) * 0.88;
+                let world = eye_d + depth * (nx * right - ny * up - back);
+                let rel = world - eye_d;
+                let pc = [rel.dot(right), -rel.dot(up), -rel.dot(back)];
+                let (px, py) = opencv_project(pc, fl, c, k);
+                if !(0.0..w as f64).contains(&px) || !(0.0..h as f64).contains(&py) {
+                    continue;
+                }
+                let (o, d) = f.ray(px, py);
+                let (o, d) = (o.as_dvec3(), d.as_dvec3());
+                let to = world - o;
+                let miss = (to - d * to.dot(d)).length();
+                assert!(
+                    d.dot(to) > 0.0 && miss < 2e-5 * depth,
+                    "pixel ({px:.3}, {py:.3}): the ray misses the point by {miss:.2e}"
+                );
+                // The same pixel through a pinhole (distortion ignored) images another point.
+                let (upx, upy) = opencv_project(pc, fl, c, [0.0; 4]);
+                worst_pinhole_px = worst_pinhole_px.max((upx - px).hypot(upy - py));
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 80, "only {checked} points fell in the image");
+    assert!(
+        worst_pinhole_px > 3.0,
+        "the distortion moves points by {worst_pinhole_px:.2} px at most: too weak to test"
+    );
+    // A hand-computed value of the model: k1 = 0.1, k2 = 0.01 at (0.5, 0): r^2 = 0.25,
+    // radial 1.025625, so x_d = 0.5128125.
+    let known = Intrinsics {
+        distortion: [0.1, 0.01, 0.0, 0.0],
+        ..f.intrinsics
+    };
+    assert!((known.distort(DVec2::new(0.5, 0.0)).x - 0.512_812_5).abs() < 1e-12);
+    assert!((known.undistort(DVec2::new(0.512_812_5, 0.0)) - DVec2::new(0.5, 0.0)).length() < 1e-9);
+}
