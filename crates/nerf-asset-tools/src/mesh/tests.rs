@@ -578,3 +578,69 @@ fn simplify_at_most_keeps_its_bound_on_an_all_border_mesh() {
         .flatten()
         .all(|&i| (i as usize) < at_most.positions.len()));
 }
+
+/// A mesh the topology-keeping simplifier cannot reduce, so `simplify_at_most` must take its
+/// sloppy fallback: a 40 x 40 checkerboard of quads (two triangles each) that touch only at
+/// their corners, so every inner corner is a bowtie with two open edge loops, which
+/// meshoptimizer locks (it cannot collapse a quad whose corners are all locked). The bound
+/// holds, the result is a valid mesh of input vertices, and its bounds are the input's
+/// (within the sloppy simplifier's grid).
+#[test]
+fn simplify_at_most_falls_back_to_the_sloppy_simplifier_and_keeps_bounds() {
+    let n = 40u32;
+    let mut mesh = TriMesh::default();
+    for j in 0..=n {
+        for i in 0..=n {
+            let (x, y) = (i as f32 * 0.1, j as f32 * 0.1);
+            mesh.positions
+                .push([x, y, 0.3 * (x * 1.3).sin() * (y * 0.7).cos()]);
+        }
+    }
+    let v = |i: u32, j: u32| j * (n + 1) + i;
+    for j in 0..n {
+        for i in 0..n {
+            if (i + j) % 2 == 0 {
+                let (a, b, c, d) = (v(i, j), v(i + 1, j), v(i + 1, j + 1), v(i, j + 1));
+                mesh.faces.extend([[a, b, c], [a, c, d]]);
+            }
+        }
+    }
+    let bound = 300;
+    let faces_in = mesh.face_count();
+    let kept = simplify::simplify(&mesh, bound).unwrap().face_count();
+    // The premise: the regular simplifier stops above the bound, so the fallback runs.
+    assert!(
+        kept > bound,
+        "simplify alone reached {kept} <= {bound}: the fallback is not exercised"
+    );
+    let at_most = simplify::simplify_at_most(&mesh, bound).unwrap();
+    let n = at_most.face_count();
+    assert!(
+        n <= bound && n >= bound / 10,
+        "{n} faces from {faces_in} (bound {bound}, simplify alone kept {kept})"
+    );
+    assert!(at_most
+        .faces
+        .iter()
+        .flatten()
+        .all(|&i| (i as usize) < at_most.positions.len()));
+    assert!(at_most
+        .faces
+        .iter()
+        .all(|f| f[0] != f[1] && f[1] != f[2] && f[0] != f[2]));
+    // Every kept vertex is an input vertex, and the result spans the input's box.
+    assert!(at_most.positions.iter().all(|p| mesh.positions.contains(p)));
+    let (lo, hi) = mesh.bounds().unwrap();
+    let (lo2, hi2) = at_most.bounds().unwrap();
+    for a in 0..3 {
+        let extent = hi[a] - lo[a];
+        assert!(
+            lo2[a] >= lo[a] && hi2[a] <= hi[a],
+            "axis {a}: {lo2:?}..{hi2:?} outside {lo:?}..{hi:?}"
+        );
+        assert!(
+            (lo2[a] - lo[a]).abs() <= 0.2 * extent && (hi[a] - hi2[a]).abs() <= 0.2 * extent,
+            "axis {a}: {lo2:?}..{hi2:?} lost the bounds {lo:?}..{hi:?}"
+        );
+    }
+}
