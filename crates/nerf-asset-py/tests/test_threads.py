@@ -1,11 +1,11 @@
-"""The GIL is released during a query: two Python threads querying at once finish sooner
-than one thread doing both queries.
+"""The GIL is released during a query: another Python thread keeps running while it computes.
 
-Each asset runs the CPU backend on a rayon pool of one thread of its own (open(...,
-threads=1)), so the only parallelism is between the Python threads: with the GIL held the
-two would take as long as one thread doing both (speedup 1.0)."""
+A counter thread notes the longest pause between two of its iterations while the main thread
+runs one long query. With the GIL held for the call, that pause is the whole call; released,
+it is a scheduler slice. This asserts what releasing the GIL means rather than a speedup,
+which a loaded 2-core machine can erase (two threads of 240 ms each took 245 ms together while
+other builds ran)."""
 
-import os
 import threading
 import time
 
@@ -14,47 +14,39 @@ import numpy as np
 import nerf_asset
 from conftest import FIXTURES
 
-# A 2-core machine shared with other jobs gives less than the ideal 2x; a held GIL gives at
-# most ~1.05 (timer noise). 1.3 separates the two with room on both sides.
-MIN_SPEEDUP = 1.3
 
-
-def test_two_threads_beat_one():
+def test_python_runs_while_a_query_computes():
     path = FIXTURES / "valid" / "random-small.gltf"
-    assets = [nerf_asset.open(path, threads=1) for _ in range(2)]
+    asset = nerf_asset.open(path, threads=1)
     rng = np.random.default_rng(3)
-    pts = rng.uniform(-1, 1, size=(60_000, 3)).astype(np.float32)
-    dirs = rng.normal(size=(60_000, 3)).astype(np.float32)
-    for a in assets:
-        a.query(pts[:100], dirs[:100], backend="cpu")  # prepare outside the timing
+    pts = rng.uniform(-1, 1, size=(400_000, 3)).astype(np.float32)
+    dirs = rng.normal(size=(400_000, 3)).astype(np.float32)
+    asset.query(pts[:100], dirs[:100], backend="cpu")  # prepare outside the window
 
-    def work(a):
-        a.query(pts, dirs, backend="cpu")
+    stop = threading.Event()
+    longest = [0.0]
+    iterations = [0]
 
-    def one_thread():
-        t = time.perf_counter()
-        work(assets[0])
-        work(assets[1])
-        return time.perf_counter() - t
+    def counter():
+        last = time.perf_counter()
+        while not stop.is_set():
+            now = time.perf_counter()
+            longest[0] = max(longest[0], now - last)
+            last = now
+            iterations[0] += 1
 
-    def two_threads():
-        ts = [threading.Thread(target=work, args=(a,)) for a in assets]
-        t = time.perf_counter()
-        for th in ts:
-            th.start()
-        for th in ts:
-            th.join()
-        return time.perf_counter() - t
-
-    if (os.cpu_count() or 1) < 2:
-        raise AssertionError("this test needs at least 2 CPU cores")
-    best = 0.0
-    rounds = []
-    for _ in range(3):  # the best of 3: a burst of load elsewhere only ever lowers it
-        one, two = one_thread(), two_threads()
-        rounds.append((one, two))
-        best = max(best, one / two)
-        if best >= 1.6:
-            break
-    print(f"one thread {rounds[-1][0]*1e3:.0f} ms, two threads {rounds[-1][1]*1e3:.0f} ms, best speedup {best:.2f}")
-    assert best >= MIN_SPEEDUP, f"two threads were only {best:.2f}x faster than one: {rounds}"
+    th = threading.Thread(target=counter)
+    th.start()
+    time.sleep(0.05)  # the counter is running
+    t = time.perf_counter()
+    asset.query(pts, dirs, backend="cpu")
+    call = time.perf_counter() - t
+    time.sleep(0.05)  # a pause that ends after the call is measured too
+    stop.set()
+    th.join()
+    print(f"query {call*1e3:.0f} ms, longest counter pause {longest[0]*1e3:.1f} ms, {iterations[0]} iterations")
+    assert call >= 0.1, f"the query took only {call*1e3:.0f} ms: too short to tell"
+    assert longest[0] < 0.5 * call, (
+        f"the counter thread stopped for {longest[0]*1e3:.0f} ms of a {call*1e3:.0f} ms query: "
+        "the GIL was held"
+    )
