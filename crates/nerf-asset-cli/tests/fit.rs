@@ -1,8 +1,16 @@
 //! `nerf-asset fit mesh` end to end on the procedural checker sphere: the asset, the report,
-//! no clobbering without --force, and one-line errors for bad meshes.
+//! no clobbering without --force, and one-line errors for bad meshes; `fit images` end to end
+//! on a small dataset `render --poses` makes from a committed fixture. Both outputs pass
+//! `validate`, `check-density` and the Khronos glTF-Validator (0 errors).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use glam::{Mat4, Vec3};
+use serde_json::json;
+
+#[path = "support/validator.rs"]
+mod validator;
 
 use nerf_asset_fit::procedural::checker_sphere;
 
@@ -65,6 +73,7 @@ fn fit_mesh_writes_a_valid_asset_and_a_report_and_never_clobbers() {
     assert_eq!(code, 0, "validate: {stderr}");
     let (code, _, stderr) = run(&["check-density".as_ref(), out.as_os_str()]);
     assert_eq!(code, 0, "check-density: {stderr}");
+    validator::check("fit-mesh", &[&out]);
 
     // The output exists now: without --force nothing is touched.
     let before = std::fs::read(&out).unwrap();
@@ -95,4 +104,99 @@ fn bad_meshes_get_one_line_naming_the_file() {
         );
         assert!(!out.exists());
     }
+}
+
+/// A camera-to-world (Blender convention) from `eye` towards the origin, as rows.
+fn c2w(eye: Vec3) -> serde_json::Value {
+    let f = (-eye).normalize();
+    let r = f.cross(Vec3::Z).normalize();
+    let u = r.cross(f);
+    let m = Mat4::from_cols(
+        r.extend(0.0),
+        u.extend(0.0),
+        (-f).extend(0.0),
+        eye.extend(1.0),
+    );
+    json!(m.transpose().to_cols_array_2d())
+}
+
+/// A posed dataset of `n` 32 x 32 views of the committed two-spheres fixture, rendered by
+/// `render --poses` (RGB PNGs named after their file_path, beside the transforms.json).
+fn rendered_dataset(dir: &Path, n: usize) -> PathBuf {
+    let frames: Vec<_> = (0..n)
+        .map(|i| {
+            let a = i as f32 * 2.4;
+            let eye = Vec3::new(3.2 * a.cos(), 3.2 * a.sin(), 1.0 + 0.3 * (i % 3) as f32);
+            json!({"file_path": format!("r_{i}"), "transform_matrix": c2w(eye)})
+        })
+        .collect();
+    let poses = dir.join("transforms.json");
+    std::fs::write(
+        &poses,
+        json!({"camera_angle_x": 0.7, "w": 32, "h": 32, "frames": frames}).to_string(),
+    )
+    .unwrap();
+    let fixture =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/valid/two-spheres.gltf");
+    let (code, _, stderr) = run(&[
+        "render".as_ref(),
+        fixture.as_os_str(),
+        "--poses".as_ref(),
+        poses.as_os_str(),
+        "-o".as_ref(),
+        dir.as_os_str(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+    ]);
+    assert_eq!(code, 0, "render --poses: {stderr}");
+    poses
+}
+
+#[test]
+fn fit_images_writes_a_valid_asset_and_a_report_and_never_clobbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let poses = rendered_dataset(dir.path(), 6);
+    let out = dir.path().join("fitted.glb");
+    let report = dir.path().join("r.json");
+    let args = |extra: &[&str]| -> Vec<std::ffi::OsString> {
+        let mut v: Vec<std::ffi::OsString> =
+            vec!["fit".into(), "images".into(), poses.clone().into()];
+        // No --test: scoring held-out pixels every step would take most of the test's time.
+        v.extend(["-o".into(), out.clone().into()]);
+        for a in ["--steps", "4", "--threads", "2"] {
+            v.push(a.into());
+        }
+        v.extend(extra.iter().map(std::ffi::OsString::from));
+        v
+    };
+    let a = args(&["--report", report.to_str().unwrap()]);
+    let refs: Vec<&std::ffi::OsStr> = a.iter().map(|s| s.as_os_str()).collect();
+    let (code, stdout, stderr) = run(&refs);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("wrote") && stdout.contains("4 steps") && stdout.lines().count() == 1,
+        "{stdout}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["fit"]["steps"], 4, "{r}");
+    assert_eq!(r["output"], out.display().to_string(), "{r}");
+
+    let (code, _, stderr) = run(&["validate".as_ref(), out.as_os_str()]);
+    assert_eq!(code, 0, "validate: {stderr}");
+    let (code, _, stderr) = run(&["check-density".as_ref(), out.as_os_str()]);
+    assert_eq!(code, 0, "check-density: {stderr}");
+    validator::check("fit-images", &[&out]);
+
+    // Without --force an existing output is left alone.
+    let before = std::fs::read(&out).unwrap();
+    let a = args(&[]);
+    let refs: Vec<&std::ffi::OsStr> = a.iter().map(|s| s.as_os_str()).collect();
+    let (code, _, stderr) = run(&refs);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("exists") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before);
 }

@@ -3,43 +3,14 @@
 //! have 0 validator errors (the `ADOBE_nerf_asset` extension itself is only "unsupported",
 //! an info, to the validator).
 //!
-//! Runner: `$NERF_ASSET_GLTF_VALIDATOR` (set by `cargo xtask test`, which installs the npm
-//! package), else tools/gltf-validate.mjs when target/tools holds the package; otherwise one
-//! loud skip line, a failure under `NERF_ASSET_REQUIRE_VALIDATOR=1` (set by `.ci/run`).
+//! The fitted assets (`fit mesh`, `fit images`) are validated in fit.rs. Runner and skip
+//! rules: support/validator.rs.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn runner() -> Option<PathBuf> {
-    if let Some(r) = std::env::var_os("NERF_ASSET_GLTF_VALIDATOR") {
-        return Some(r.into());
-    }
-    let module = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("target"))
-        .join("tools/node_modules/gltf-validator");
-    module
-        .exists()
-        .then(|| root().join("tools/gltf-validate.mjs"))
-}
-
-fn record(line: &str) {
-    use std::io::Write;
-    eprintln!("{line}");
-    if let Some(path) = std::env::var_os("NERF_ASSET_TEST_LOG") {
-        if let Ok(mut f) = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-        {
-            let _ = writeln!(f, "{line}");
-        }
-    }
-}
+#[path = "support/validator.rs"]
+mod validator;
 
 fn nerf_asset(args: &[&std::ffi::OsStr]) {
     let out = Command::new(env!("CARGO_BIN_EXE_nerf-asset"))
@@ -53,42 +24,9 @@ fn nerf_asset(args: &[&std::ffi::OsStr]) {
     );
 }
 
-/// Runs the validator on `file`: 0 errors, and the report is the validator's JSON.
-fn validate(runner: &Path, file: &Path) {
-    let is_js = runner
-        .extension()
-        .is_some_and(|e| e == "mjs" || e == "js" || e == "cjs");
-    let out = if is_js {
-        Command::new("node").arg(runner).arg(file).output()
-    } else {
-        Command::new(runner).arg(file).output()
-    }
-    .unwrap_or_else(|e| panic!("cannot run the validator {}: {e}", runner.display()));
-    let report = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "glTF-Validator on {}: {}\n{report}\n{}",
-        file.display(),
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_str(&report).expect("validator report is JSON");
-    assert_eq!(v["issues"]["numErrors"], 0, "{}: {report}", file.display());
-    // The validator read the asset (it reports the extension it does not know).
-    assert!(
-        report.contains("ADOBE_nerf_asset"),
-        "{}: the report does not mention the extension: {report}",
-        file.display()
-    );
-}
-
 #[test]
 fn the_validator_accepts_synth_convert_and_bake_outputs() {
-    let Some(runner) = runner() else {
-        if std::env::var("NERF_ASSET_REQUIRE_VALIDATOR").as_deref() == Ok("1") {
-            panic!("NERF_ASSET_REQUIRE_VALIDATOR=1 but no glTF-Validator: set NERF_ASSET_GLTF_VALIDATOR or run `npm install --prefix target/tools gltf-validator`");
-        }
-        record("SKIPPED validator khronos::neural-asset-writer: glTF-Validator not installed (npm install --prefix target/tools gltf-validator)");
+    let Some(runner) = validator::runner_or_skip("neural-asset-writer") else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -130,6 +68,6 @@ fn the_validator_accepts_synth_convert_and_bake_outputs() {
         cpu[1],
     ]);
     for f in [&sphere, &random, &glb, &gltf, &baked] {
-        validate(&runner, f);
+        validator::validate(&runner, f);
     }
 }
