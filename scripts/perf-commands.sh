@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Whole-command timings of the speed issue, as a user runs them: `render` 800 x 800 of the
-# full-size sphere (CPU, 2 threads), `inspect` of the full-size random asset (wall time and
+# Whole-command timings of the speed issues, as a user runs them: README's first command
+# (`render` 800 x 800 of the committed demo torus, CPU, 2 threads: trained-like content at
+# about 9.8 network samples per ray), `render` 800 x 800 of the full-size sphere (CPU, 2 threads), `inspect` of the full-size random asset (wall time and
 # peak RSS), and `bench`'s full query on 1M points of that asset. Each command runs RUNS
 # times (default 7); the script prints every run and the median.
 #
@@ -22,13 +23,27 @@ OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
 
 median() { sort -g | awk '{ v[NR] = $1 } END { print v[int((NR + 1) / 2)] }'; }
+# The render phase of a `--timings` line in ms (it prints "render 418 ms" or "render 1.23 s").
+phase_ms() { grep -o 'render [0-9.]* m\?s' | head -1 | awk '{ print ($3 == "s") ? $2 * 1000 : $2 }'; }
+
+echo "== render 800 x 800, demo torus (README's first command), cpu (2 threads): wall s, render phase ms"
+for i in $(seq "$RUNS"); do
+  /usr/bin/time -f "%e" -o "$OUT/t" $BIN render fixtures/demo/torus.gltf -o "$OUT/r.png" \
+    --force --width 800 --height 800 --backend cpu --timings 2>"$OUT/err" >"$OUT/log"
+  wall=$(cat "$OUT/t")
+  phase=$(phase_ms <"$OUT/err")
+  echo "run $i: wall $wall s, render $phase ms; $(grep timings "$OUT/err")"
+  echo "$wall" >>"$OUT/demo_wall"
+  echo "$phase" >>"$OUT/demo_phase"
+done
+echo "median: wall $(median <"$OUT/demo_wall") s, render phase $(median <"$OUT/demo_phase") ms"
 
 echo "== render 800 x 800, full-size sphere, cpu (2 threads): wall s, render phase ms"
 for i in $(seq "$RUNS"); do
   /usr/bin/time -f "%e" -o "$OUT/t" $BIN render target/perf/sphere-full.gltf -o "$OUT/r.png" \
     --force --width 800 --height 800 --backend cpu --timings 2>"$OUT/err" >"$OUT/log"
   wall=$(cat "$OUT/t")
-  phase=$(grep -o 'render [0-9.]* ms' "$OUT/err" | grep -o '[0-9.]*' | head -1)
+  phase=$(phase_ms <"$OUT/err")
   echo "run $i: wall $wall s, render $phase ms; $(grep timings "$OUT/err")"
   echo "$wall" >>"$OUT/render_wall"
   echo "$phase" >>"$OUT/render_phase"
