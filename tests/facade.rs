@@ -1,6 +1,6 @@
 //! The engine (facade): what `auto` chooses and says, cancellation and progress on both
-//! backends, the device-fault fallback (render, prepare, `Engine::run`), and that a model
-//! cannot cross backends.
+//! backends, the device-fault fallback (render, prepare, `Engine::run`, a `SharedScene`),
+//! and that a model cannot cross backends.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -242,6 +242,35 @@ fn engine_run_reruns_typed_tool_errors_on_the_cpu() {
     assert_eq!(kinds, [BackendKind::Wgpu, BackendKind::Cpu]);
     assert_eq!(engine.kind(), BackendKind::Cpu);
     assert_eq!(notes.lock().unwrap().len(), 1);
+}
+
+#[test]
+fn a_shared_scene_falls_back_once_for_every_thread() {
+    let Some((engine, notes)) = falling_back("facade::lost_shared") else {
+        return;
+    };
+    let asset = assets::build(&assets::Spec::default());
+    let scene = nerf_asset::SharedScene::new(engine.prepare(&asset, &Default::default()).unwrap());
+    lose_device(scene.read().engine(), 0);
+    let (camera, options) = {
+        let s = scene.read();
+        (s.default_camera(6, 5), s.default_options())
+    };
+    // Four threads meet the lost device; one moves the scene, the others rerun on the CPU.
+    let images: Vec<_> = std::thread::scope(|t| {
+        let workers: Vec<_> = (0..4)
+            .map(|_| t.spawn(|| scene.render(&camera, &options, &Control::NONE).unwrap()))
+            .collect();
+        workers.into_iter().map(|w| w.join().unwrap()).collect()
+    });
+    assert_eq!(scene.kind(), BackendKind::Cpu);
+    let notes = notes.lock().unwrap().clone();
+    assert_eq!(notes.len(), 1, "{notes:?}");
+    let mut cpu = Engine::cpu().prepare(&asset, &Default::default()).unwrap();
+    let expected = cpu.render(&camera, &options, &Control::NONE).unwrap();
+    assert!(images.iter().all(|i| i.rgba == expected.rgba));
+    let q = scene.query(&[Vec3::ZERO], None).unwrap();
+    assert_eq!(q.len, 1);
 }
 
 #[test]

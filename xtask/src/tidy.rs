@@ -569,7 +569,7 @@ pub fn run(_: &Args) -> Result<ExitCode> {
     }
     if !sources.is_empty() {
         println!(
-            "tidy: FAILED: {} backend path(s) named in front-end sources",
+            "tidy: FAILED: {} source rule(s) broken in front ends",
             sources.len()
         );
         return Ok(ExitCode::from(1));

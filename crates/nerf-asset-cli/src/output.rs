@@ -12,6 +12,7 @@
 //! command's `--force`), never a registration elsewhere: a path no command checked is still
 //! never replaced without `--force`.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -78,10 +79,10 @@ fn published(r: Result<(), PublishError>) -> Result<()> {
 
 /// Writes `bytes` to `path` atomically; an existing file is replaced only under `Force`.
 pub fn write_atomic(path: &Path, bytes: &[u8], overwrite: Overwrite) -> Result<()> {
-    atomically(path, overwrite, |tmp| {
-        std::fs::write(tmp, bytes)
-            .map_err(|e| anyhow::anyhow!("could not write {}: {e}", path.display()))
-    })
+    let mut tmp = Temp::new(path, overwrite)?;
+    tmp.write_all(bytes)?;
+    crate::cancel::check()?;
+    tmp.publish()
 }
 
 fn dir_of(path: &Path) -> &Path {
@@ -119,6 +120,17 @@ impl Temp {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Writes `bytes` into the temporary file (through the publish API's open handle).
+    pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
+        if let Some(p) = self.pending.as_mut() {
+            let target = p.target().display().to_string();
+            p.file()
+                .write_all(bytes)
+                .with_context(|| format!("could not write {target}"))?;
+        }
+        Ok(())
     }
 
     /// Publishes the temporary file over the target (see `nerf_asset_publish::Pending`).
@@ -188,9 +200,8 @@ impl Staged {
 
     /// Writes `bytes` to a temporary file for `path`.
     pub fn write(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
-        let tmp = Temp::new(path, self.overwrite)?;
-        std::fs::write(tmp.path(), bytes)
-            .map_err(|e| anyhow::anyhow!("could not write {}: {e}", path.display()))?;
+        let mut tmp = Temp::new(path, self.overwrite)?;
+        tmp.write_all(bytes)?;
         self.files.push(tmp);
         Ok(())
     }

@@ -37,6 +37,6 @@ pub use limits::Limits;
 pub use mlp::WeightLayout;
 /// Whether [`Document::write_path`] may replace an existing file (the one publish API's).
 pub use nerf_asset_publish::Overwrite;
-pub use problem::{Code, Problem, Report, Severity};
+pub use problem::{json_pointer, Code, Problem, Report, Severity};
 pub use validate::validate_asset;
 pub use write::GENERATOR;

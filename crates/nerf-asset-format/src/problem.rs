@@ -143,6 +143,33 @@ impl Problem {
             message: message.into(),
         }
     }
+
+    /// [`Problem::path`] as an RFC 6901 JSON pointer: `nodes[0].extensions.X.y` is
+    /// `/nodes/0/extensions/X/y` (the form the Khronos validator prints); `~` and `/` in a
+    /// name are escaped as `~0` and `~1`; the file as a whole is `""`.
+    pub fn pointer(&self) -> String {
+        json_pointer(&self.path)
+    }
+}
+
+/// A dotted path with `[index]` parts (`nodes[0].extensions.X.y`) as an RFC 6901 JSON
+/// pointer (`/nodes/0/extensions/X/y`); see [`Problem::pointer`].
+pub fn json_pointer(path: &str) -> String {
+    let mut out = String::new();
+    for part in path.split('.') {
+        let name_end = part.find('[').unwrap_or(part.len());
+        let (name, mut rest) = part.split_at(name_end);
+        if !name.is_empty() {
+            out.push('/');
+            out.push_str(&name.replace('~', "~0").replace('/', "~1"));
+        }
+        while let Some(close) = rest.find(']') {
+            out.push('/');
+            out.push_str(&rest[1..close]);
+            rest = &rest[close + 1..];
+        }
+    }
+    out
 }
 
 impl fmt::Display for Problem {
@@ -199,5 +226,23 @@ impl Report {
     }
     pub fn is_empty(&self) -> bool {
         self.problems.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pointers_follow_rfc_6901() {
+        assert_eq!(
+            json_pointer("nodes[0].extensions.ADOBE_nerf_asset.hash_grid"),
+            "/nodes/0/extensions/ADOBE_nerf_asset/hash_grid"
+        );
+        assert_eq!(json_pointer("a[1][2].b/c"), "/a/1/2/b~1c");
+        assert_eq!(json_pointer("x~y[3]"), "/x~0y/3");
+        assert_eq!(json_pointer(""), "");
+        let p = Problem::new("buffers[2].uri", Code::BadBase64, "not base64");
+        assert_eq!(p.pointer(), "/buffers/2/uri");
     }
 }

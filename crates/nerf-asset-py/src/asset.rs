@@ -12,8 +12,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
 use nerf_asset::{
-    AnyBackend, AnyModel, AssetFile, Backend, BackendError, BackendKind, CameraRequest, Control,
-    Conventions, CoreError, Error, FrameRequest, Model, QueryOutput,
+    AssetFile, BackendError, BackendKind, CameraRequest, Control, Conventions, CoreError, Error,
+    FrameRequest, QueryOutput,
 };
 use nerf_asset_tools::{bake, calibrate, mesh, turntable};
 
@@ -94,33 +94,6 @@ impl Asset {
         })
     }
 
-    /// Runs `work` on the scene for `key` under its read lock. Under `auto`, a device fault
-    /// moves the scene to the CPU (the facade's `Scene::fall_back`, under the write lock)
-    /// and runs `work` again there.
-    fn compute<T>(
-        &self,
-        key: EngineKey,
-        work: impl Fn(&AnyBackend, &AnyModel, &Model) -> Result<T, BackendError>,
-    ) -> Result<T, Error> {
-        let scene = self.scene(key)?;
-        let (result, kind) = {
-            let s = scene.read().unwrap_or_else(|p| p.into_inner());
-            (work(s.backend(), s.prepared(), s.model()), s.kind())
-        };
-        match result {
-            Err(e) if e.is_device_fault() => {
-                let mut s = scene.write().unwrap_or_else(|p| p.into_inner());
-                // Another thread may have moved the scene already.
-                if s.kind() != kind || s.fall_back(&e)? {
-                    Ok(work(s.backend(), s.prepared(), s.model())?)
-                } else {
-                    Err(e.into())
-                }
-            }
-            r => Ok(r?),
-        }
-    }
-
     /// The query in chunks of [`QUERY_CHUNK`] points, `token` polled between them (one
     /// chunk takes a fraction of a second), the outputs appended in order.
     fn query_chunked(
@@ -130,13 +103,14 @@ impl Asset {
         dirs: Option<&[Vec3]>,
         token: &nerf_asset::CancelToken,
     ) -> Result<QueryOutput, Error> {
+        let scene = self.scene(key)?;
         let mut out: Option<QueryOutput> = None;
         for (i, chunk) in pts.chunks(QUERY_CHUNK).enumerate() {
             if token.is_cancelled() {
                 return Err(Error::Backend(BackendError::Cancelled));
             }
             let d = dirs.map(|d| &d[i * QUERY_CHUNK..i * QUERY_CHUNK + chunk.len()]);
-            let q = self.compute(key, |b, m, model| b.query(m, model, chunk, d))?;
+            let q = scene.query(chunk, d)?;
             match &mut out {
                 None => out = Some(q),
                 Some(o) => append_query(o, q),
@@ -145,7 +119,7 @@ impl Asset {
         match out {
             Some(q) => Ok(q),
             // No points: the backend's own answer for an empty query.
-            None => self.compute(key, |b, m, model| b.query(m, model, pts, dirs)),
+            None => scene.query(pts, dirs),
         }
     }
 
@@ -418,9 +392,7 @@ impl Asset {
         }
         let image = interruptible(py, |token| {
             let control = Control::new().cancel(token);
-            self.compute(key, |b, m, _| {
-                b.render_controlled(m, &camera, &options, &control)
-            })
+            self.scene(key)?.render(&camera, &options, &control)
         })?
         .map_err(|e| self.err(e))?;
         let (h, w) = (image.height as usize, image.width as usize);
@@ -502,7 +474,7 @@ impl Asset {
             .map_err(|e| tools_to_py(e, &path))?;
         let scene = self.scene(key).map_err(|e| self.err(e))?;
         interruptible(py, |token| {
-            let mut scene = scene.write().unwrap_or_else(|p| p.into_inner());
+            let mut scene = scene.write();
             let control = Control::new().cancel(token);
             turntable::write(&mut scene, self.asset(), &request, &spec, &control)
         })?
@@ -632,7 +604,7 @@ impl Asset {
     fn backend_kind(&self, py: Python<'_>, backend: &str) -> PyResult<String> {
         let key = self.key(backend)?;
         let scene = py.detach(|| self.scene(key)).map_err(|e| self.err(e))?;
-        let kind = scene.read().unwrap_or_else(|p| p.into_inner()).kind();
+        let kind = scene.kind();
         Ok(match kind {
             BackendKind::Cpu => "cpu".into(),
             _ => "wgpu".into(),

@@ -1,7 +1,7 @@
 //! One engine per backend choice for the whole process (creating a wgpu device is the slow
 //! part), and the scenes an asset prepares on them.
 
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Arc, Mutex};
 
 use nerf_asset::{BackendChoice, BackendKind, Engine, Error};
 
@@ -35,9 +35,8 @@ pub fn engine(key: EngineKey) -> Result<Engine, Error> {
     }
 }
 
-/// A prepared scene behind a read-write lock: every computation takes the read lock (so
-/// Python threads run concurrently on one asset), a device-fault fallback the write lock.
-pub type SharedScene = Arc<RwLock<nerf_asset::Scene>>;
+/// A prepared scene Python threads compute on concurrently (the facade's fallback included).
+pub type SharedScene = Arc<nerf_asset::SharedScene>;
 
 /// An asset's scenes, one per engine key, prepared on first use.
 #[derive(Debug, Default)]
@@ -53,7 +52,7 @@ impl Scenes {
         if let Some((_, s)) = scenes.iter().find(|(k, _)| *k == key) {
             return Ok(s.clone());
         }
-        let scene = Arc::new(RwLock::new(prepare(engine(key)?)?));
+        let scene = Arc::new(nerf_asset::SharedScene::new(prepare(engine(key)?)?));
         scenes.push((key, scene.clone()));
         Ok(scene)
     }

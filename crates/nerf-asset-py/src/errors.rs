@@ -70,20 +70,9 @@ pub fn problem_dict<'py>(
     d.set_item("severity", p.severity.as_str())?;
     d.set_item("code", p.code.as_str())?;
     d.set_item("path", &p.path)?;
-    d.set_item("pointer", json_pointer(&p.path))?;
+    d.set_item("pointer", p.pointer())?;
     d.set_item("message", &p.message)?;
     Ok(d)
-}
-
-/// `nodes[0].extensions.X.y` as an RFC 6901 pointer, `/nodes/0/extensions/X/y`.
-pub fn json_pointer(path: &str) -> String {
-    path.split(['.', '['])
-        .filter(|s| !s.is_empty())
-        .map(|s| {
-            let s = s.trim_end_matches(']');
-            format!("/{}", s.replace('~', "~0").replace('/', "~1"))
-        })
-        .collect()
 }
 
 /// The Python exception for an engine error about `file` (when the error does not name it).

@@ -32,6 +32,13 @@ pub enum ToolsError {
         location: String,
         message: String,
     },
+    /// A benchmarked stage that failed ([`crate::bench`]).
+    #[error("bench stage {stage}: {source}")]
+    Stage {
+        stage: &'static str,
+        #[source]
+        source: BackendError,
+    },
     /// The engine's own error (a frame request, a render, PNG encoding).
     #[error(transparent)]
     Engine(#[from] nerf_asset::Error),
@@ -46,7 +53,7 @@ pub enum ToolsError {
 impl nerf_asset::DeviceFault for ToolsError {
     fn device_fault(&self) -> Option<&BackendError> {
         match self {
-            ToolsError::Backend(b) => b.device_fault(),
+            ToolsError::Backend(b) | ToolsError::Stage { source: b, .. } => b.device_fault(),
             ToolsError::Engine(e) => e.device_fault(),
             _ => None,
         }
@@ -58,6 +65,7 @@ impl ToolsError {
     pub fn is_cancelled(&self) -> bool {
         match self {
             ToolsError::Engine(e) => e.is_cancelled(),
+            ToolsError::Stage { source, .. } => matches!(source, BackendError::Cancelled),
             e => matches!(e, ToolsError::Backend(BackendError::Cancelled)),
         }
     }

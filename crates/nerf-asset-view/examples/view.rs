@@ -1,5 +1,5 @@
 //! The viewer without the CLI: `cargo run -p nerf-asset-view --example view -- FILE
-//! [--backend cpu|wgpu|auto] [--size WxH] [--script S.json] [--stats T.json]`.
+//! [--backend cpu|wgpu|auto] [--size WxH] [--script S.json] [--stats T.json] [--force]`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -29,6 +29,7 @@ fn main() -> ExitCode {
         target: scheduler::DEFAULT_TARGET,
         script: None,
         stats: None,
+        overwrite: nerf_asset::Overwrite::Never,
         quit: None,
     };
     while let Some(a) = args.next() {
@@ -49,6 +50,7 @@ fn main() -> ExitCode {
             }
             "--script" => opts.script = Some(value().into()),
             "--stats" => opts.stats = Some(value().into()),
+            "--force" => opts.overwrite = nerf_asset::Overwrite::Force,
             _ => opts.file = a.into(),
         }
     }

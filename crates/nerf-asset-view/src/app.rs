@@ -8,7 +8,8 @@ use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime};
 
 use nerf_asset::{
-    resolve_orbit, BackendChoice, BackendKind, CancelToken, Image, OrbitParams, RenderOptions,
+    resolve_orbit, BackendChoice, BackendKind, CancelToken, Image, OrbitParams, Overwrite,
+    RenderOptions,
 };
 use winit::application::ApplicationHandler;
 use winit::event::WindowEvent;
@@ -206,9 +207,7 @@ impl App {
     fn finish(mut self) -> Result<(), ViewError> {
         if let Some(path) = self.opts.stats.clone() {
             self.stats.finish();
-            self.stats
-                .write(&path)
-                .map_err(|source| ViewError::Io { path, source })?;
+            self.stats.write(&path, self.opts.overwrite)?;
         }
         match self.failure {
             Some(e) => Err(e),
@@ -468,17 +467,14 @@ impl App {
                 .chunks_exact(4)
                 .flat_map(|p| [p[0], p[1], p[2]])
                 .collect();
-            nerf_asset::encode_png(
-                nerf_asset::FloatImage {
-                    width,
-                    height,
-                    channels: 3,
-                    data: &rgb,
-                },
-                nerf_asset::BitDepth::Eight,
-            )
-            .map_err(|e| e.to_string())
-            .and_then(|bytes| std::fs::write(path, bytes).map_err(|e| e.to_string()))
+            // A script's capture replaces a file only under --force; S takes a free name and
+            // never replaces one that appeared meanwhile.
+            let overwrite = if record {
+                self.opts.overwrite
+            } else {
+                Overwrite::Never
+            };
+            publish_rgb_png(path, width, height, &rgb, overwrite)
         });
         let capture = stats::Capture {
             path: path.to_path_buf(),
@@ -522,17 +518,7 @@ impl App {
         let (w, h) = self.view_size();
         let result = pixels.and_then(|rgb| {
             let data: Vec<f32> = rgb.iter().map(|&v| v as f32 / 255.0).collect();
-            nerf_asset::encode_png(
-                nerf_asset::FloatImage {
-                    width: w,
-                    height: h,
-                    channels: 3,
-                    data: &data,
-                },
-                nerf_asset::BitDepth::Eight,
-            )
-            .map_err(|e| e.to_string())
-            .and_then(|bytes| std::fs::write(path, bytes).map_err(|e| e.to_string()))
+            publish_rgb_png(path, w, h, &data, self.opts.overwrite)
         });
         match result {
             Ok(()) => self.stats.window_captures.push(stats::WindowCapture {
@@ -853,4 +839,25 @@ impl App {
         self.step_script(event_loop);
         self.pump();
     }
+}
+
+/// Encodes `rgb` (row-major, values in [0, 1]) as an 8-bit RGB PNG with an sRGB chunk, as
+/// `render` writes one, and publishes it at `path` (the one publish API: atomic, replacing a
+/// file only under [`Overwrite::Force`]).
+fn publish_rgb_png(
+    path: &Path,
+    width: u32,
+    height: u32,
+    rgb: &[f32],
+    overwrite: Overwrite,
+) -> Result<(), String> {
+    let image = nerf_asset::FloatImage {
+        width,
+        height,
+        channels: 3,
+        data: rgb,
+    };
+    let bytes =
+        nerf_asset::encode_png(image, nerf_asset::BitDepth::Eight).map_err(|e| e.to_string())?;
+    nerf_asset_publish::publish_bytes(path, &bytes, overwrite).map_err(|e| e.to_string())
 }

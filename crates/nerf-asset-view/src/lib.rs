@@ -51,6 +51,9 @@ pub struct ViewOptions {
     pub target: Duration,
     pub script: Option<PathBuf>,
     pub stats: Option<PathBuf>,
+    /// Whether the stats file and script captures may replace existing files (`--force`);
+    /// the S key's screenshots always take a free name.
+    pub overwrite: nerf_asset::Overwrite,
     /// Closes the window once cancelled (a Ctrl-C handler).
     pub quit: Option<nerf_asset::CancelToken>,
 }
@@ -65,12 +68,9 @@ pub enum ViewError {
     Script { path: PathBuf, message: String },
     #[error("window: {0}")]
     Window(String),
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// An output (`--stats`, a capture) that could not be published; names the file.
+    #[error(transparent)]
+    Publish(#[from] nerf_asset_publish::PublishError),
     /// The script ran but something it asked for failed (a capture, a render).
     #[error("script: {0}")]
     Failed(String),

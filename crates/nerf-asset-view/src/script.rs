@@ -8,6 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
+use nerf_asset::{CameraRequest, CoreError, FrameRequest};
 use serde::Deserialize;
 
 use crate::ViewError;
@@ -104,46 +105,39 @@ impl Script {
 }
 
 impl Settings {
-    /// The ranges `render`'s flags accept.
+    /// The ranges `render`'s flags accept: the engine's own frame check
+    /// ([`FrameRequest::check`]), so a script refuses exactly what `render` refuses.
     fn check(&self) -> Result<(), String> {
-        let finite = |name: &str, v: Option<f32>| match v {
-            Some(v) if !v.is_finite() => Err(format!("{name}: {v} is not finite")),
-            _ => Ok(()),
+        let request = FrameRequest {
+            camera: CameraRequest {
+                dist: self.dist,
+                elev: self.elev,
+                azim: self.azim,
+                lookat: self.lookat,
+                fov_deg: self.fov,
+                // The window's size is not the script's to set.
+                width: 1,
+                height: 1,
+                unclamped: false,
+            },
+            background: self.background,
+            exposure: self.exposure,
+            gamma: self.gamma,
+            color_temperature: self.color_temperature,
+            spp: self.spp,
+            no_skip: false,
+            depth: false,
         };
-        finite("exposure", self.exposure)?;
-        finite("elev", self.elev)?;
-        finite("azim", self.azim)?;
-        if self.gamma.is_some_and(|g| !(g > 0.0 && g.is_finite())) {
-            return Err("gamma: must be > 0".into());
-        }
-        if self
-            .color_temperature
-            .is_some_and(|t| !(t > 0.0 && t.is_finite()))
-        {
-            return Err("color_temperature: must be > 0".into());
-        }
-        if self.dist.is_some_and(|d| !(d > 0.0 && d.is_finite())) {
-            return Err("dist: must be > 0".into());
-        }
-        if self.fov.is_some_and(|f| !(f > 0.0 && f < 180.0)) {
-            return Err("fov: must be in (0, 180) degrees".into());
-        }
-        if let Some(spp) = self.spp {
-            let n = (spp as f64).sqrt().round() as u32;
-            if spp == 0 || n * n != spp {
-                return Err(format!("spp: {spp} is not a perfect square (1, 4, 9, ...)"));
+        request.check().map_err(|e| match e {
+            nerf_asset::Error::Core(CoreError::Option { option, message }) => {
+                format!("{option}: {message}")
             }
-        }
+            other => other.to_string(),
+        })?;
         if let Some(b) = &self.backend {
             if b != "cpu" && b != "wgpu" {
                 return Err(format!("backend: {b:?} is not cpu or wgpu"));
             }
-        }
-        if self
-            .background
-            .is_some_and(|b| b.iter().any(|c| !(0.0..=1.0).contains(c)))
-        {
-            return Err("background: a channel is outside [0, 1]".into());
         }
         Ok(())
     }
@@ -178,6 +172,14 @@ mod tests {
         assert!(e.starts_with("[1].key"), "{e}");
         let e = Script::parse(r#"[{"set": {"spp": 3}}]"#, dir).unwrap_err();
         assert!(e.starts_with("[0].set.spp"), "{e}");
+        let e = Script::parse(r#"[{"set": {"fov": 180}}]"#, dir).unwrap_err();
+        assert!(e.starts_with("[0].set.fov: must be in (0, 180)"), "{e}");
+        let e = Script::parse(r#"[{"set": {"background": [0, 2, 0]}}]"#, dir).unwrap_err();
+        assert!(e.starts_with("[0].set.background"), "{e}");
+        let e = Script::parse(r#"[{"set": {"lookat": [0, 1e39, 0]}}]"#, dir).unwrap_err();
+        assert!(e.starts_with("[0].set.lookat"), "{e}");
+        let e = Script::parse(r#"[{"set": {"backend": "auto"}}]"#, dir).unwrap_err();
+        assert!(e.starts_with("[0].set.backend"), "{e}");
         let e = Script::parse(r#"[{"set": {"exposre": 1}}]"#, dir).unwrap_err();
         assert!(e.contains("exposre"), "{e}");
         let e = Script::parse(r#"[{"wait": "forever"}]"#, dir).unwrap_err();

@@ -3,9 +3,11 @@
 use std::path::Path;
 use std::time::Duration;
 
+use nerf_asset::Overwrite;
 use serde::Serialize;
 
 use crate::scheduler::Stage;
+use crate::ViewError;
 
 /// One rendered (not cancelled) frame.
 #[derive(Debug, Clone, Serialize)]
@@ -70,9 +72,16 @@ impl Stats {
         self.median_moving_ms = (!moving.is_empty()).then(|| moving[moving.len() / 2]);
     }
 
-    pub fn write(&self, path: &Path) -> std::io::Result<()> {
-        let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
-        std::fs::write(path, text + "\n")
+    /// Publishes the statistics as pretty JSON at `path` (replacing a file there only
+    /// under [`Overwrite::Force`]).
+    pub fn write(&self, path: &Path, overwrite: Overwrite) -> Result<(), ViewError> {
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| ViewError::Failed(format!("{}: {e}", path.display())))?;
+        Ok(nerf_asset_publish::publish_bytes(
+            path,
+            (text + "\n").as_bytes(),
+            overwrite,
+        )?)
     }
 }
 

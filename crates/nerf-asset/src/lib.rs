@@ -5,6 +5,7 @@
 //!
 //! What it is for: [`open`] (an [`AssetFile`]), [`Engine`] (the backend chosen by
 //! [`BackendChoice`]: `cpu`, `wgpu` or `auto`), [`Scene`] (an asset prepared on an engine),
+//! [`SharedScene`] (a scene many threads compute on, falling back once),
 //! [`Control`] (a [`CancelToken`] and a progress callback for long work), [`CameraRanges`]
 //! (the orbit clamping every viewer shares), [`FrameRequest`] (a frame's overrides, checked
 //! and resolved), [`save_png`], a wgpu engine on a caller's device with the
@@ -89,6 +90,7 @@ mod frame;
 mod orbit;
 mod png;
 mod scene;
+mod shared;
 
 use std::path::PathBuf;
 
@@ -115,6 +117,7 @@ pub use png::{
     PngCompression, PngError,
 };
 pub use scene::Scene;
+pub use shared::SharedScene;
 
 /// Errors of the engine. Backend and core errors stay typed ([`Error::Backend`] carries
 /// [`BackendError::Cancelled`] when a [`CancelToken`] stopped the work).

@@ -228,14 +228,20 @@ impl Scene {
         Ok(true)
     }
 
+    /// `work` once on the scene's backend and prepared model, without a fallback.
+    pub(crate) fn attempt<T>(
+        &self,
+        work: impl Fn(&AnyBackend, &AnyModel, &Model) -> Result<T, BackendError>,
+    ) -> Result<T, BackendError> {
+        work(self.engine.backend(), &self.prepared, &self.model)
+    }
+
     fn with_fallback<T>(
         &mut self,
         work: impl Fn(&AnyBackend, &AnyModel, &Model) -> Result<T, BackendError>,
     ) -> Result<T, Error> {
-        match work(self.engine.backend(), &self.prepared, &self.model) {
-            Err(e) if self.fall_back(&e)? => {
-                Ok(work(self.engine.backend(), &self.prepared, &self.model)?)
-            }
+        match self.attempt(&work) {
+            Err(e) if self.fall_back(&e)? => Ok(self.attempt(&work)?),
             r => Ok(r?),
         }
     }

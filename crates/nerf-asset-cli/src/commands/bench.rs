@@ -1,21 +1,13 @@
-//! `nerf-asset bench`: per-stage throughput of one asset on one backend (encode, spatial,
-//! vdep, query = spatial + vdep, density-node probe, occupancy) and the frame time of a
-//! render from the asset's camera; medians over `--reps` timed runs after one warm-up.
-//!
-//! Wall time covers everything the caller waits for (for wgpu: upload, dispatch and
-//! readback); for wgpu renders the GPU time of the compute passes (timestamp queries) is
-//! reported separately where the adapter supports them.
+//! `nerf-asset bench`: per-stage throughput of one asset on one backend and the frame time
+//! of a render from the asset's camera, measured by `nerf_asset_tools::bench` through the
+//! engine (with its fallback); this module parses the flags and prints the table or JSON.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use glam::Vec3;
-use nerf_asset::{
-    resolve_orbit, AnyBackend, Backend, BackendError, Camera, CameraRequest, Model, QueryOutput,
-    RenderOptions,
-};
-use nerf_asset_tools::compare::uniform_points;
+use nerf_asset::{resolve_orbit, Camera, CameraRequest, Model, RenderOptions};
+use nerf_asset_tools::bench::{bench, BenchOptions, StageFigure, STAGES};
 use serde::Serialize;
 
 use super::common;
@@ -55,28 +47,6 @@ pub struct Args {
     /// Print JSON on stdout (the summary line goes to stderr).
     #[arg(long)]
     pub json: bool,
-}
-
-/// One measured stage.
-#[derive(Debug, Clone, Serialize)]
-pub struct StageFigure {
-    pub stage: &'static str,
-    /// Items per call (points, nodes or rays).
-    pub items: u64,
-    /// What an item is.
-    pub unit: &'static str,
-    /// Median wall time per call (ms).
-    pub wall_ms: f64,
-    /// Items per second at the median wall time.
-    pub per_s: f64,
-    /// Median GPU time per call from timestamp queries (ms), where measured.
-    pub gpu_ms: Option<f64>,
-    /// Process CPU time (user + system, all threads, a software GPU's included) per call,
-    /// averaged over the timed runs (ms; Linux only, 10 ms clock resolution). On a shared
-    /// machine this says what the work costs when wall time is inflated by other jobs.
-    pub cpu_ms: Option<f64>,
-    /// Wall time of every timed repetition (ms).
-    pub runs_ms: Vec<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -127,136 +97,6 @@ fn check_args(args: &Args) -> Result<()> {
     }
     .check()
     .map_err(super::shot::flag_error)
-}
-
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    match s.len() {
-        0 => 0.0,
-        n if n % 2 == 1 => s[n / 2],
-        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
-    }
-}
-
-fn ms(d: Duration) -> f64 {
-    d.as_secs_f64() * 1e3
-}
-
-/// Times `f` once untimed, then `reps` times; `f` returns an optional GPU time.
-fn time_stage(
-    stage: &'static str,
-    items: u64,
-    unit: &'static str,
-    reps: usize,
-    tick: &dyn Fn(),
-    mut f: impl FnMut() -> Result<Option<Duration>, BackendError>,
-) -> Result<StageFigure> {
-    f().with_context(|| format!("bench stage {stage}"))?;
-    let mut runs = Vec::with_capacity(reps);
-    let mut gpu = Vec::new();
-    let cpu0 = process_cpu();
-    for _ in 0..reps {
-        let t = Instant::now();
-        let g = f().with_context(|| format!("bench stage {stage}"))?;
-        runs.push(ms(t.elapsed()));
-        gpu.extend(g.map(ms));
-        tick();
-    }
-    let cpu_ms = match (cpu0, process_cpu()) {
-        (Some(a), Some(b)) => Some(ms(b.saturating_sub(a)) / reps as f64),
-        _ => None,
-    };
-    let wall_ms = median(&runs);
-    Ok(StageFigure {
-        stage,
-        items,
-        unit,
-        wall_ms,
-        per_s: items as f64 / (wall_ms / 1e3).max(1e-12),
-        gpu_ms: (!gpu.is_empty()).then(|| median(&gpu)),
-        cpu_ms,
-        runs_ms: runs,
-    })
-}
-
-/// User + system time of this process so far, from `/proc/self/stat` (fields 14 and 15, in
-/// clock ticks of 1/100 s, the Linux USER_HZ).
-fn process_cpu() -> Option<Duration> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // The command name (field 2) may contain spaces: count fields after its closing paren.
-    let rest = &stat[stat.rfind(')')? + 1..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
-    Some(Duration::from_millis(ticks * 10))
-}
-
-struct Setup<'a> {
-    args: &'a Args,
-    model: &'a Model,
-    camera: Camera,
-    options: RenderOptions,
-    tick: &'a dyn Fn(),
-}
-
-/// Every stage on one backend.
-/// A stage's error, for the engine's fallback: a device fault is the backend error inside.
-struct StageError(anyhow::Error);
-
-impl nerf_asset::DeviceFault for StageError {
-    fn device_fault(&self) -> Option<&BackendError> {
-        (self.0.downcast_ref::<BackendError>()).filter(|b| b.is_device_fault())
-    }
-}
-
-fn run_stages(b: &AnyBackend, s: &Setup<'_>) -> Result<(f64, Vec<StageFigure>, u64)> {
-    let (args, model, tick) = (s.args, s.model, s.tick);
-    let t = Instant::now();
-    let prepared = b.prepare(model).context("preparing the model")?;
-    let prepare_ms = ms(t.elapsed());
-    let n = args.samples;
-    let pts = uniform_points(1, n, model.bbox_min, model.bbox_max);
-    let dirs: Vec<Vec3> = uniform_points(2, n, Vec3::splat(-1.0), Vec3::splat(1.0))
-        .into_iter()
-        .map(|d| if d.length() > 1e-3 { d } else { Vec3::X })
-        .collect();
-    let feats = QueryOutput::raw_features(&b.spatial(&prepared, &pts)?, model);
-    let k = ((n as f64).cbrt().round() as usize).max(1);
-    let reps = args.reps;
-    let items = n as u64;
-    let mut out = vec![
-        time_stage("encode", items, "points", reps, tick, || {
-            b.encode(&prepared, &pts).map(|_| None)
-        })?,
-        time_stage("spatial", items, "points", reps, tick, || {
-            b.spatial(&prepared, &pts).map(|_| None)
-        })?,
-        time_stage("vdep", items, "points", reps, tick, || {
-            b.view(&prepared, &feats, &dirs).map(|_| None)
-        })?,
-        time_stage("query", items, "points", reps, tick, || {
-            b.query(&prepared, model, &pts, Some(&dirs)).map(|_| None)
-        })?,
-        time_stage(
-            "density probe",
-            (k * k * k) as u64,
-            "nodes",
-            reps,
-            tick,
-            || b.density_nodes(&prepared, [k, k, k]).map(|_| None),
-        )?,
-        time_stage("occupancy", items, "points", reps, tick, || {
-            b.occupancy(&prepared, &pts).map(|_| None)
-        })?,
-    ];
-    let rays = args.width as u64 * args.height as u64 * args.spp as u64;
-    let mut evaluated = Vec::new();
-    out.push(time_stage("render", rays, "rays", reps, tick, || {
-        let (img, gpu) = b.render_timed(&prepared, &s.camera, &s.options)?;
-        evaluated.push(img.stats.samples_evaluated as f64);
-        Ok(gpu)
-    })?);
-    Ok((prepare_ms, out, median(&evaluated) as u64))
 }
 
 fn rate(per_s: f64) -> String {
@@ -330,31 +170,22 @@ pub fn run(args: &Args) -> Result<Status> {
         eprintln!("warning: {w}");
     }
     let camera = Camera::orbit(&params, args.width, args.height);
-    // 7 stages, each one warm-up (not counted) and `reps` timed runs.
-    let bar = progress::bar(7 * args.reps as u64, "bench");
-    let tick = || bar.inc(1);
-    let setup = Setup {
-        args,
-        model: &model,
+    // Each stage: one warm-up (not counted) and `reps` timed runs.
+    let bar = progress::bar((STAGES * args.reps) as u64, "bench");
+    let options = BenchOptions {
+        points: args.samples,
+        reps: args.reps,
         camera,
         options,
-        tick: &tick,
     };
-    // Through the engine: under `auto` a device fault reruns every stage on the CPU (one
-    // note), so the figures are all one backend's.
-    let (prepare_ms, stages, samples_evaluated) = engine
-        .run(|backend| {
-            bar.set_position(0);
-            run_stages(backend, &setup).map_err(StageError)
-        })
-        .map_err(|e| e.0)?;
+    let figures = bench(&mut engine, &model, &options, &|done, _| {
+        bar.set_position(done as u64)
+    })?;
     bar.finish_and_clear();
-    let backend = engine.backend();
-    let timestamps = backend.has_timestamps();
     let report = Report {
         file: args.file.display().to_string(),
-        backend: backend.name(),
-        timestamps,
+        backend: figures.backend,
+        timestamps: figures.timestamps,
         levels: model.levels,
         table_size: model.table_size,
         features: model.features,
@@ -364,10 +195,10 @@ pub fn run(args: &Args) -> Result<Status> {
             height: args.height,
             spp: args.spp,
             skips: !args.no_skip,
-            samples_evaluated,
+            samples_evaluated: figures.samples_evaluated,
         },
-        prepare_ms,
-        stages,
+        prepare_ms: figures.prepare_ms,
+        stages: figures.stages,
     };
     let render = report.stages.last().map(|f| f.wall_ms).unwrap_or(0.0);
     let query = report
@@ -395,37 +226,4 @@ pub fn run(args: &Args) -> Result<Status> {
         println!("{summary}");
     }
     Ok(Status::Success)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn median_of_odd_and_even_counts() {
-        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
-        assert_eq!(median(&[]), 0.0);
-    }
-
-    #[test]
-    fn process_cpu_time_grows_with_work() {
-        let Some(a) = process_cpu() else { return };
-        let t = Instant::now();
-        let mut x = 0u64;
-        while t.elapsed() < Duration::from_millis(60) {
-            x = std::hint::black_box(x.wrapping_mul(31).wrapping_add(7));
-        }
-        let b = process_cpu().unwrap();
-        assert!(b >= a, "{a:?} -> {b:?}");
-    }
-
-    #[test]
-    fn points_stay_in_the_box() {
-        let (lo, hi) = (Vec3::new(-1.0, 0.0, 2.0), Vec3::new(1.0, 0.5, 3.0));
-        let p = uniform_points(7, 1000, lo, hi);
-        assert_eq!(p.len(), 1000);
-        assert!(p.iter().all(|q| q.cmpge(lo).all() && q.cmple(hi).all()));
-        assert_ne!(p[0], p[1]);
-    }
 }

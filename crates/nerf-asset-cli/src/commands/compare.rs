@@ -82,13 +82,13 @@ fn files(args: &Args) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn backend(which: &str, choice: BackendArg) -> Result<nerf_asset::AnyBackend> {
+fn engine(which: &str, choice: BackendArg) -> Result<nerf_asset::Engine> {
     let engine =
         nerf_asset::Engine::new(choice.into()).with_context(|| format!("--backend-{which}"))?;
     if choice == BackendArg::Auto {
         eprintln!("note: --backend-{which}: {}", engine.note());
     }
-    Ok(engine.backend().clone())
+    Ok(engine)
 }
 
 pub fn run(args: &Args) -> Result<Status> {
@@ -99,7 +99,7 @@ pub fn run(args: &Args) -> Result<Status> {
         Some(p) => read_conventions(p)?,
         None => Default::default(),
     };
-    let (a, b) = (backend("a", args.backend_a)?, backend("b", args.backend_b)?);
+    let (a, b) = (engine("a", args.backend_a)?, engine("b", args.backend_b)?);
     let options = CompareOptions {
         points: args.points,
         width: args.width,
@@ -110,11 +110,18 @@ pub fn run(args: &Args) -> Result<Status> {
     };
     let bar = progress::bar(files.len() as u64, "compare");
     let mut started = 0u64;
-    let report = compare_files(&a, &b, &files, &conventions, &options, &mut |f| {
-        bar.set_position(started);
-        bar.set_message(f.display().to_string());
-        started += 1;
-    })?;
+    let report = compare_files(
+        a.backend(),
+        b.backend(),
+        &files,
+        &conventions,
+        &options,
+        &mut |f| {
+            bar.set_position(started);
+            bar.set_message(f.display().to_string());
+            started += 1;
+        },
+    )?;
     bar.finish_and_clear();
     let failed = report.failures().count();
     let summary = format!(

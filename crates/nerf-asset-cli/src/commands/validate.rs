@@ -7,7 +7,6 @@ use anyhow::{bail, Result};
 use nerf_asset::format::{validate_path, Limits, Report, Severity};
 use serde_json::json;
 
-use super::common::json_pointer;
 use crate::exit::Status;
 
 #[derive(clap::Args, Debug)]
@@ -50,7 +49,7 @@ fn to_json(args: &Args, report: &Report, took: std::time::Duration) -> serde_jso
             json!({
                 "code": p.code.as_str(),
                 "severity": p.severity.as_str(),
-                "pointer": json_pointer(&p.path),
+                "pointer": p.pointer(),
                 "path": p.path,
                 "message": p.message,
             })
@@ -98,7 +97,7 @@ fn print_text(args: &Args, report: &Report) {
             .max()
             .unwrap_or(0);
         for p in problems {
-            let pointer = json_pointer(&p.path);
+            let pointer = p.pointer();
             println!(
                 "  {:<code_w$}  {}  {}",
                 p.code.as_str(),

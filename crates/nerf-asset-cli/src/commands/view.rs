@@ -31,6 +31,9 @@ pub struct Args {
     /// Write per-frame times, resolutions and times to convergence on exit.
     #[arg(long, value_name = "FILE.json")]
     pub stats: Option<PathBuf>,
+    /// Let --stats and the script's captures replace existing files.
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn check(args: &Args) -> Result<()> {
@@ -59,6 +62,7 @@ pub fn run(args: &Args) -> Result<Status> {
         target: Duration::from_secs_f32(1.0 / args.fps),
         script: args.script.clone(),
         stats: args.stats.clone(),
+        overwrite: nerf_asset::Overwrite::from_force(args.force),
         // Ctrl-C in the terminal closes the window.
         quit: Some(crate::cancel::token().clone()),
     };
