@@ -1,16 +1,15 @@
 //! SEMANTICS.md section 14 comparisons. Each returns `Err(report)` naming the worst cases
 //! (index, the caller's description of the input, both outputs, difference).
 
+use nerf_asset_core::agreement::{self, PixelAgreement, PIXEL_FRACTION};
 use nerf_asset_core::Image;
 
-/// Section 14: encoded features `|diff| <= 1e-5 + 1e-5 |x|`.
-pub const ENCODE_TOL: (f32, f32) = (1e-5, 1e-5);
+pub use nerf_asset_core::agreement::PIXEL_MEAN;
+
+/// Section 14: encoded features `|diff| <= 1e-5 + 1e-5 |x|` (as `(abs, rel)`).
+pub const ENCODE_TOL: (f32, f32) = (agreement::ENCODE.abs, agreement::ENCODE.rel);
 /// Section 14: MLP outputs `|diff| <= 1e-4 + 1e-4 |x|`.
-pub const MLP_TOL: (f32, f32) = (1e-4, 1e-4);
-/// Section 14: pixels within 2/255 on at least 99.9%, mean |diff| <= 0.25/255.
-pub const PIXEL_TOL: f32 = 2.0 / 255.0;
-pub const PIXEL_FRACTION: f64 = 0.999;
-pub const PIXEL_MEAN: f64 = 0.25 / 255.0;
+pub const MLP_TOL: (f32, f32) = (agreement::MLP.abs, agreement::MLP.rel);
 
 /// How many worst cases a report lists.
 const WORST: usize = 6;
@@ -94,46 +93,17 @@ pub fn identical<T: PartialEq + std::fmt::Debug>(
     Err(msg)
 }
 
-/// Pixel statistics of two images: (fraction of pixels whose largest channel diff <= 2/255,
-/// mean |diff| over all channels, largest diff, its pixel).
-pub fn pixel_stats(a: &Image, b: &Image) -> (f64, f64, f32, usize) {
-    let n = a.rgba.len() / 4;
-    let mut within = 0usize;
-    let mut sum = 0f64;
-    let mut worst = (0f32, 0usize);
-    for p in 0..n {
-        let mut m = 0f32;
-        for c in 0..4 {
-            let d = (a.rgba[4 * p + c] - b.rgba[4 * p + c]).abs();
-            let d = if d.is_nan() { f32::INFINITY } else { d };
-            sum += d as f64;
-            m = m.max(d);
-        }
-        if m <= PIXEL_TOL {
-            within += 1;
-        }
-        if m > worst.0 {
-            worst = (m, p);
-        }
-    }
-    (
-        within as f64 / n.max(1) as f64,
-        sum / (4 * n.max(1)) as f64,
-        worst.0,
-        worst.1,
-    )
-}
-
 /// Section 14 pixel agreement; on failure writes actual/expected/difference PNGs under
 /// `target/test-output/` and names them in the report.
 pub fn pixels_agree(case: &str, expected: &Image, actual: &Image) -> Result<(), String> {
     if (expected.width, expected.height) != (actual.width, actual.height) {
         return Err(format!("{case}: image sizes differ"));
     }
-    let (frac, mean, worst, at) = pixel_stats(expected, actual);
-    if frac >= PIXEL_FRACTION && mean <= PIXEL_MEAN {
+    let r = PixelAgreement::of(&expected.rgba, &actual.rgba, 4, 4);
+    if r.passes() {
         return Ok(());
     }
+    let (frac, mean, worst, at) = (r.fraction_within(), r.mean, r.worst, r.worst_pixel);
     let dir = write_images(case, expected, actual);
     let w = expected.width as usize;
     Err(format!(
@@ -186,7 +156,7 @@ pub fn write_images(case: &str, expected: &Image, actual: &Image) -> String {
 /// Section 14 depth: where the reference's alpha (`sum w`) is at least 0.5, `|diff| <= 1e-3`
 /// of the bbox diagonal on at least 99.9% of those pixels. Both images must carry depth or
 /// neither.
-pub const DEPTH_TOL_DIAGONAL: f32 = 1e-3;
+pub const DEPTH_TOL_DIAGONAL: f32 = agreement::DEPTH_DIAGONAL;
 
 pub fn depth_agree(
     case: &str,

@@ -457,7 +457,7 @@ pub fn density_nodes_follow_order_and_alignment<B: Backend>(b: &B) {
             let n = gc.unflatten(i);
             let y = f[gf.index(n)];
             assert!(
-                (x - y).abs() <= 1e-4 + 1e-4 * x.abs(),
+                nerf_asset_core::agreement::MLP.holds(x, y),
                 "{align:?} node {n:?}: C {x} vs F {y}"
             );
         }

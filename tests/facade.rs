@@ -159,7 +159,7 @@ fn query_is_one_composition_on_every_backend() {
             // SEMANTICS.md section 14: MLP outputs within 1e-4 absolute + 1e-4 relative.
             Some(r) => {
                 for (a, b) in r.spatial.iter().zip(&q.spatial) {
-                    assert!((a - b).abs() <= 1e-4 + 1e-4 * a.abs(), "{a} vs {b}");
+                    assert!(nerf_asset::core::agreement::MLP.holds(*a, *b), "{a} vs {b}");
                 }
             }
         }

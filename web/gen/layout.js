@@ -307,6 +307,11 @@ export const LAYOUT = {
     1000.0,
     40000.0
   ],
+  "agreement": {
+    "pixel_steps": 2,
+    "pixel_fraction": 0.999,
+    "pixel_mean_steps": 0.25
+  },
   "fields": [
     {
       "key": "hash_grid",

@@ -64,10 +64,18 @@ async function pngPixels(page, path) {
   }, path);
 }
 
-/// SEMANTICS.md section 14, rendered pixels: |diff| <= 2/255 on at least 99.9% of pixels,
-/// mean |diff| <= 0.25/255 (over channels).
+/// SEMANTICS.md section 14's pixel rule in 1/255 steps, generated from nerf-asset-core's
+/// `agreement` constants into web/gen/layout.js (read as JSON: that file is a browser module).
+const AGREEMENT = (() => {
+  const text = readFileSync(new URL("../gen/layout.js", import.meta.url), "utf8");
+  return JSON.parse(text.slice(text.indexOf("{"), text.lastIndexOf("};") + 1)).agreement;
+})();
+
+/// SEMANTICS.md section 14, rendered pixels (RGB of 8-bit RGBA, as nerf-asset-core's
+/// `PixelAgreement::of_u8(a, b, 4, 3)`): |diff| <= 2/255 on at least 99.9% of pixels, mean
+/// |diff| <= 0.25/255 over the channels.
 function compare(a, b) {
-  let over = 0, sum = 0, worst = 0;
+  let within = 0, sum = 0, worst = 0;
   const n = a.length / 4;
   for (let i = 0; i < n; i++) {
     let m = 0;
@@ -77,10 +85,12 @@ function compare(a, b) {
       m = Math.max(m, d);
     }
     worst = Math.max(worst, m);
-    if (m > 2) over++;
+    if (m <= AGREEMENT.pixel_steps) within++;
   }
-  const mean = sum / (3 * n);
-  return { ok: over <= 0.001 * n && mean <= 0.25, over, mean, worst, n };
+  const mean = sum / Math.max(3 * n, 1);
+  const fraction = n === 0 ? 1 : within / n;
+  const ok = a.length === b.length && fraction >= AGREEMENT.pixel_fraction && mean <= AGREEMENT.pixel_mean_steps;
+  return { ok, over: n - within, mean, worst, n };
 }
 
 /// The viewer's state and last full-resolution frame.

@@ -11,6 +11,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, ensure, Context, Result};
+use nerf_asset_core::PixelAgreement;
 use serde_json::Value;
 
 /// The window every check uses: small, so each run costs seconds, and wide enough that the
@@ -482,22 +483,14 @@ fn compare_png(actual: &Path, expected: &Path) -> Result<f64> {
         (wa, ha) == (wb, hb),
         "size {wa}x{ha}, render gives {wb}x{hb}"
     );
-    let pixels = (wa * ha) as usize;
-    let over = a
-        .chunks_exact(3)
-        .zip(b.chunks_exact(3))
-        .filter(|(p, q)| p.iter().zip(q.iter()).any(|(x, y)| x.abs_diff(*y) > 2))
-        .count();
-    let mean = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| x.abs_diff(*y) as f64)
-        .sum::<f64>()
-        / a.len().max(1) as f64;
+    // The one section 14 check (nerf-asset-core), on 8-bit RGB in whole 1/255 steps.
+    let r = PixelAgreement::of_u8(&a, &b, 3, 3);
+    let mean = r.mean * 255.0;
     ensure!(
-        over * 1000 <= pixels && mean <= 0.25,
-        "{} of {pixels} pixels differ by more than 2/255 from {}, mean {mean:.3}/255 (SEMANTICS.md 14: 0.1%, 0.25/255)",
-        over,
+        r.passes(),
+        "{} of {} pixels differ by more than 2/255 from {}, mean {mean:.3}/255 (SEMANTICS.md 14: 0.1%, 0.25/255)",
+        r.pixels - r.within,
+        r.pixels,
         expected.display()
     );
     Ok(mean)

@@ -343,6 +343,7 @@ fn round_budget_reference() -> Result<Vec<Value>> {
 }
 
 fn layout() -> Result<Value> {
+    use nerf_asset_core::agreement;
     let constants: Map<String, Value> = web::constants()
         .into_iter()
         .map(|(k, v)| (k.to_string(), json!(v)))
@@ -368,6 +369,12 @@ fn layout() -> Result<Value> {
             "zoom_per_step": nerf_asset_core::camera::ZOOM_PER_STEP,
         },
         "temperature_range": nerf_asset_core::colour::TEMPERATURE_RANGE,
+        // SEMANTICS.md section 14's pixel rule in 1/255 steps, for the browser stage's checks.
+        "agreement": {
+            "pixel_steps": agreement::PIXEL_STEPS,
+            "pixel_fraction": agreement::PIXEL_FRACTION,
+            "pixel_mean_steps": agreement::PIXEL_MEAN_STEPS,
+        },
         "fields": fields(),
         "defaults": defaults_json(),
         "reference": reference()?,

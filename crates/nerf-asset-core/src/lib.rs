@@ -3,9 +3,11 @@
 //! What it is for: [`Conventions`] (SEMANTICS.md's open choices as one serializable value),
 //! the prepared backend-independent [`Model`], the orbit [`Camera`], [`RenderOptions`] and
 //! [`Image`], the [`Backend`] trait, cancellation and progress ([`Control`]), the scalar reference functions ([`reference`]) that
-//! both backends mirror, and the skip blocks ([`SkipBlocks`]) both marchers consult. What it is not: it contains no backend (no rayon, no GPU code) and
+//! both backends mirror, SEMANTICS.md section 14's tolerances and pixel check ([`agreement`]),
+//! and the skip blocks ([`SkipBlocks`]) both marchers consult. What it is not: it contains no backend (no rayon, no GPU code) and
 //! does no file I/O; the format crate reads files.
 
+pub mod agreement;
 pub mod backend;
 pub mod blocks;
 pub mod camera;
@@ -20,6 +22,7 @@ pub mod ray;
 pub mod reference;
 pub mod render;
 
+pub use agreement::{PixelAgreement, Tolerance};
 pub use backend::Backend;
 pub use blocks::SkipBlocks;
 pub use camera::{resolve_orbit, Camera, CameraRequest, OrbitParams};

@@ -437,7 +437,7 @@ mod tests {
         let ours = density_values(&cpu, &prepared, &model, shape, None, &mut |_| {}).unwrap();
         let theirs = cpu.density_nodes(&prepared, shape).unwrap();
         for (a, b) in ours.iter().zip(&theirs) {
-            assert!((a - b).abs() <= 1e-4 + 1e-4 * a.abs(), "{a} vs {b}");
+            assert!(nerf_asset_core::agreement::MLP.holds(*a, *b), "{a} vs {b}");
         }
     }
 

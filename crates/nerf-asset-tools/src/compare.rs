@@ -11,6 +11,9 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 use nerf_asset::Backend;
+use nerf_asset_core::agreement::{
+    pixel_errors, PixelAgreement, Tolerance, DEPTH_DIAGONAL, ENCODE, MLP, PIXEL_FRACTION,
+};
 use nerf_asset_core::{
     reference, resolve_orbit, Asset, Camera, CameraRequest, Conventions, GridMode, Image, Model,
     RenderOptions, RenderStats,
@@ -164,14 +167,15 @@ fn row(
     }
 }
 
-/// `|a - b|` per value and whether each is within `abs + rel |a|`.
-fn float_row(fixture: &str, stage: &str, a: &[f32], b: &[f32], abs: f32, rel: f32) -> StageResult {
+/// `|a - b|` per value and whether each is within `tol` of `a`.
+fn float_row(fixture: &str, stage: &str, a: &[f32], b: &[f32], tol: Tolerance) -> StageResult {
     let errs: Vec<f64> = a.iter().zip(b).map(|(x, y)| (x - y).abs() as f64).collect();
     let bad = a
         .iter()
         .zip(b)
-        .filter(|(x, y)| (*x - *y).abs() > abs + rel * x.abs() || (*x - *y).is_nan())
+        .filter(|(x, y)| !tol.holds(**x, **y))
         .count();
+    let (abs, rel) = (tol.abs, tol.rel);
     let pass = bad == 0 && a.len() == b.len();
     let note = if pass {
         String::new()
@@ -256,9 +260,9 @@ pub fn compare_asset<A: Backend, B: Backend>(
     ));
 
     let (ea, eb) = (a.encode(&ma, &pts)?, b.encode(&mb, &pts)?);
-    out.push(float_row(fixture, "encode", &ea, &eb, 1e-5, 1e-5));
+    out.push(float_row(fixture, "encode", &ea, &eb, ENCODE));
     let (sa, sb) = (a.spatial(&ma, &pts)?, b.spatial(&mb, &pts)?);
-    out.push(float_row(fixture, "spatial", &sa, &sb, 1e-4, 1e-4));
+    out.push(float_row(fixture, "spatial", &sa, &sb, MLP));
     let feats: Vec<f32> = sa
         .chunks(m.spatial_outputs().max(1))
         .flat_map(|s| s[4..].to_vec())
@@ -273,7 +277,7 @@ pub fn compare_asset<A: Backend, B: Backend>(
     .map(|d| if d.length() > 1e-3 { d } else { Vec3::X })
     .collect();
     let (va, vb) = (a.view(&ma, &feats, &dirs)?, b.view(&mb, &feats, &dirs)?);
-    out.push(float_row(fixture, "view", &va, &vb, 1e-4, 1e-4));
+    out.push(float_row(fixture, "view", &va, &vb, MLP));
 
     // SEMANTICS.md 14 pins occupancy only on identical grid coordinates: points whose
     // continuous density-grid index lies within 1e-4 of a node plane may land on either
@@ -311,11 +315,15 @@ pub fn compare_asset<A: Backend, B: Backend>(
     // like the encoding does, scaled by the grid's distance_max.
     let (ga, gb) = (a.distance(&ma, &pts)?, b.distance(&mb, &pts)?);
     let dmax = m.distance.max.max(f32::MIN_POSITIVE);
-    out.push(float_row(fixture, "distance", &ga, &gb, 1e-5 * dmax, 1e-5));
+    let distance = Tolerance {
+        abs: ENCODE.abs * dmax,
+        rel: ENCODE.rel,
+    };
+    out.push(float_row(fixture, "distance", &ga, &gb, distance));
 
     let shape = o.density_shape.unwrap_or(asset.density.shape);
     let (da, db) = (a.density_nodes(&ma, shape)?, b.density_nodes(&mb, shape)?);
-    out.push(float_row(fixture, "density_nodes", &da, &db, 1e-4, 1e-4));
+    out.push(float_row(fixture, "density_nodes", &da, &db, MLP));
     // The bake's own quantization (each backend relative to its own maximum), as
     // `nerf-asset bake` would store it.
     let (qa, qb) = (quantize_density(&da)?.data, quantize_density(&db)?.data);
@@ -362,36 +370,17 @@ pub fn compare_asset<A: Backend, B: Backend>(
     let mut ro = RenderOptions::from_asset(asset);
     ro.depth = true;
     let (ia, ib) = (a.render(&ma, &cam, &ro)?, b.render(&mb, &cam, &ro)?);
-    let n = ia.rgba.len() / 4;
-    let per_pixel: Vec<f64> = (0..n)
-        .map(|p| {
-            (0..4)
-                .map(|c| {
-                    let d = (ia.rgba[4 * p + c] - ib.rgba[4 * p + c]).abs() as f64;
-                    if d.is_nan() {
-                        f64::INFINITY
-                    } else {
-                        d
-                    }
-                })
-                .fold(0.0, f64::max)
-        })
+    // SEMANTICS.md 14 over RGBA (alpha the same too): the one pixel check.
+    let agreement = PixelAgreement::of(&ia.rgba, &ib.rgba, 4, 4);
+    let per_pixel: Vec<f64> = pixel_errors(&ia.rgba, &ib.rgba, 4, 4)
+        .into_iter()
+        .map(f64::from)
         .collect();
-    let mean_all = ia
-        .rgba
-        .iter()
-        .zip(&ib.rgba)
-        .map(|(x, y)| (x - y).abs() as f64)
-        .sum::<f64>()
-        / ia.rgba.len().max(1) as f64;
-    let within = per_pixel.iter().filter(|&&d| d <= 2.0 / 255.0).count();
-    let pass = ia.rgba.len() == ib.rgba.len()
-        && mean_all.is_finite()
-        && within as f64 >= 0.999 * n as f64
-        && mean_all <= 0.25 / 255.0;
+    let mean_all = agreement.mean;
+    let pass = agreement.passes();
     let note = format!(
         "{:.3}% within 2/255, mean {:.3}/255",
-        100.0 * within as f64 / n.max(1) as f64,
+        100.0 * agreement.fraction_within(),
         mean_all * 255.0
     );
     if let Some(dir) = &o.out {
@@ -430,7 +419,7 @@ pub fn compare_asset<A: Backend, B: Backend>(
 /// SEMANTICS.md 14 depth: where A's alpha is at least 0.5, `|diff| <= 1e-3` of the bbox
 /// diagonal on at least 99.9% of those pixels.
 fn depth_row(fixture: &str, ia: &Image, ib: &Image, diagonal: f32) -> StageResult {
-    let tol = 1e-3 * diagonal;
+    let tol = DEPTH_DIAGONAL * diagonal;
     let (Some(da), Some(db)) = (&ia.depth, &ib.depth) else {
         return row(
             fixture,
@@ -453,7 +442,7 @@ fn depth_row(fixture: &str, ia: &Image, ib: &Image, diagonal: f32) -> StageResul
         })
         .collect();
     let bad = errs.iter().filter(|&&e| e > tol as f64).count();
-    let pass = da.len() == db.len() && bad as f64 <= 0.001 * errs.len() as f64;
+    let pass = da.len() == db.len() && bad as f64 <= (1.0 - PIXEL_FRACTION) * errs.len() as f64;
     row(
         fixture,
         "render_depth",
