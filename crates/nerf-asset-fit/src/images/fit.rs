@@ -117,7 +117,10 @@ pub struct ImagesReport {
     pub samples: u64,
     /// Samples before each ray's early stop (run backward).
     pub backward_samples: u64,
+    /// Seconds spent training: the `--seconds` budget, without the held-out scoring.
     pub train_seconds: f64,
+    /// Seconds spent scoring the held-out pixels for the progress (outside the budget).
+    pub test_scoring_seconds: f64,
     pub samples_per_second: f64,
     pub final_loss: f64,
     pub final_train_psnr: f64,
@@ -295,13 +298,18 @@ fn train_here(
     let mut last_loss = f64::NAN;
     let mut test_psnr = f64::NAN;
     let mut next_test = 0.0f64;
+    // Scoring the held-out pixels is progress, not training: its time is kept off the budget
+    // (early on, with the occupancy grid still full, it cost more than a 15 s budget).
+    let mut scoring_seconds = 0.0f64;
+    let training_seconds = |scoring: f64| start.elapsed().as_secs_f64() - scoring;
     let mut grads: Vec<SampleGrad> = Vec::new();
     loop {
         let fraction = match opt.budget {
             Budget::Steps(n) => step as f64 / n as f64,
-            Budget::Seconds(s) => start.elapsed().as_secs_f64() / s,
+            Budget::Seconds(s) => training_seconds(scoring_seconds) / s,
         };
         if !test_rays.is_empty() && (fraction >= next_test || fraction >= 1.0) {
+            let scoring_start = Instant::now();
             let px = render_rays(&net, &frame, &occ, &test_rays);
             let se: f64 = px
                 .iter()
@@ -314,6 +322,7 @@ fn train_here(
                 .sum();
             test_psnr = mse_psnr(se / (3 * test_rays.len()) as f64);
             next_test += 0.1;
+            scoring_seconds += scoring_start.elapsed().as_secs_f64();
         }
         if fraction >= 1.0 {
             break;
@@ -384,7 +393,7 @@ fn train_here(
             .clamp(rays_per_step / 2, rays_per_step * 2)
             .clamp(64, 1 << 18);
         if let Some(p) = control.progress {
-            let elapsed = start.elapsed().as_secs_f64();
+            let elapsed = training_seconds(scoring_seconds);
             p(&ImagesProgress::Step {
                 step,
                 total_steps: match opt.budget {
@@ -401,13 +410,14 @@ fn train_here(
             });
         }
     }
-    let train_seconds = start.elapsed().as_secs_f64();
+    let train_seconds = training_seconds(scoring_seconds);
     let report = ImagesReport {
         steps: step,
         rays: n_rays,
         samples: n_samples,
         backward_samples: n_bwd,
         train_seconds,
+        test_scoring_seconds: scoring_seconds,
         samples_per_second: n_samples as f64 / train_seconds.max(1e-9),
         final_loss: last_loss,
         final_train_psnr: mse_psnr(last_loss),

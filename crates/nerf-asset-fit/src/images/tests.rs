@@ -11,7 +11,7 @@ use nerf_asset::Engine;
 use nerf_asset_core::{Camera, Conventions, RenderOptions};
 
 use super::data::{Background, ImageSet};
-use super::fit::{fit_images, ImagesControl, ImagesOptions};
+use super::fit::{fit_images, train_images, ImagesControl, ImagesOptions};
 use super::march::{composite, composite_backward};
 use crate::distill::Budget;
 use crate::eval::evaluate_dataset;
@@ -227,6 +227,32 @@ fn fits_a_rendered_sphere_to_a_held_out_psnr_floor() {
         report.occupied_fraction < 0.6,
         "the occupancy grid pruned nothing: {report:?}"
     );
+}
+
+#[test]
+fn a_seconds_budget_counts_training_not_held_out_scoring() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = oracle();
+    let none = [0.0; 4];
+    let train = dataset(dir.path(), "train", &eyes(4, 2.6, 0.0), none, none, &o);
+    let test = dataset(dir.path(), "test", &eyes(2, 2.6, 1.0), none, none, &o);
+    let set = ImageSet::open(&train).unwrap();
+    let test_set = ImageSet::open(&test).unwrap();
+    let mut opt = options(1);
+    opt.budget = Budget::Seconds(0.5);
+    let t = std::time::Instant::now();
+    let (_, _, _, report) =
+        train_images(&set, Some(&test_set), &opt, &ImagesControl::default()).unwrap();
+    let wall = t.elapsed().as_secs_f64();
+    eprintln!("wall {wall:.2} s: {report:?}");
+    assert!(report.train_seconds >= 0.5, "{report:?}");
+    assert!(report.test_scoring_seconds > 0.0, "{report:?}");
+    // The scoring ran beside the budget, not inside it.
+    assert!(
+        wall + 1e-3 >= report.train_seconds + report.test_scoring_seconds,
+        "wall {wall} s: {report:?}"
+    );
+    assert!(report.test_pixel_psnr.is_finite(), "{report:?}");
 }
 
 #[test]
