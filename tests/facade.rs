@@ -129,6 +129,19 @@ fn a_cancelled_token_stops_renders_on_every_backend() {
         // (one report per tile) has work left to skip after the first report.
         if scene.kind() == BackendKind::Cpu {
             assert!(matches!(r, Err(Error::Backend(BackendError::Cancelled))));
+            // One band of 32 tiles (512 x 16): the cpu polls per tile, so the band stops
+            // after the tile that cancelled instead of rendering the other 31.
+            let token = CancelToken::new();
+            let reports = AtomicUsize::new(0);
+            let stop = |_: usize, _: usize| {
+                reports.fetch_add(1, Ordering::Relaxed);
+                token.cancel();
+            };
+            let control = Control::new().cancel(&token).progress(&stop);
+            let camera = scene.default_camera(512, 16);
+            let r = scene.render(&camera, &options, &control);
+            assert!(matches!(r, Err(Error::Backend(BackendError::Cancelled))));
+            assert_eq!(reports.load(Ordering::Relaxed), 1, "tiles after the cancel");
         }
         // The scene still works afterwards.
         let image = scene.render_default(8, 8).unwrap();

@@ -1,5 +1,5 @@
 //! Ctrl-C: the first SIGINT cancels the process's [`CancelToken`], which the engine polls
-//! (per band of tiles in the CPU renderer, at every wavefront sync on wgpu, between chunks of
+//! (per tile in the CPU renderer, at every wavefront sync on wgpu, between chunks of
 //! a bake); the command then stops, its temporary files are removed as the errors unwind
 //! (see `output`), and `main` exits 130 with one line. A second SIGINT exits at once.
 

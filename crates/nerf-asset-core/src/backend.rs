@@ -38,7 +38,7 @@ pub trait Backend: Send + Sync {
     }
 
     /// [`Backend::render`] under a caller's [`Control`]: progress is reported as work
-    /// finishes and cancellation is polled at a fine grain (CPU: per band of tiles; wgpu: at
+    /// finishes and cancellation is polled at a fine grain (CPU: per tile; wgpu: at
     /// every host sync of the wavefront), failing with [`BackendError::Cancelled`].
     fn render_controlled(
         &self,

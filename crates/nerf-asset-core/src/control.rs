@@ -1,6 +1,6 @@
 //! Cancellation and progress for long operations (renders, bakes, batched queries).
 //!
-//! Both backends take a [`Control`]: the CPU renderer polls it once per band of tiles and
+//! Both backends take a [`Control`]: the CPU renderer polls it once per tile and
 //! reports the pixels of each finished tile; the wgpu renderer polls it at every host sync of
 //! its wavefront (a bounded batch of march dispatches) and reports each finished launch. A cancelled
 //! operation drops its partial result and fails with [`BackendError::Cancelled`].

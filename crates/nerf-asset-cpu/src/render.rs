@@ -189,11 +189,11 @@ pub(crate) fn render(
             .zip(depth.par_chunks_mut(w * band))
             .enumerate()
             .map_init(new_scratch, |scr, (bi, (rgba, depth))| {
-                // Polled once per band of tiles: bands not started are skipped.
+                // Polled per band and per tile (see `render_band`).
                 if control.is_cancelled() {
                     return RenderStats::default();
                 }
-                render_band(&job, scr, bi, rgba, Some(depth), &on_tile)
+                render_band(&job, scr, bi, rgba, Some(depth), &on_tile, control)
             })
             .reduce(RenderStats::default, sum_stats)
     } else {
@@ -203,7 +203,7 @@ pub(crate) fn render(
                 if control.is_cancelled() {
                     return RenderStats::default();
                 }
-                render_band(&job, scr, bi, rgba, None, &on_tile)
+                render_band(&job, scr, bi, rgba, None, &on_tile, control)
             })
             .reduce(RenderStats::default, sum_stats)
     };
@@ -223,6 +223,8 @@ fn sum_stats(mut a: RenderStats, b: RenderStats) -> RenderStats {
 }
 
 /// Renders rows `bi * TILE ..` (all tiles of the band) into `rgba` / `depth` (band-local rows).
+/// Stops before the next tile once `control` is cancelled (the caller discards the image):
+/// a band at many samples per pixel is seconds of work, a tile a fraction of that.
 fn render_band(
     job: &Job,
     scr: &mut Scratch,
@@ -230,12 +232,16 @@ fn render_band(
     rgba: &mut [f32],
     mut depth: Option<&mut [f32]>,
     on_tile: &(dyn Fn(usize) + Sync),
+    control: &Control,
 ) -> RenderStats {
     let w = job.cam.width as usize;
     let th = rgba.len() / (w * 4);
     let mut stats = RenderStats::default();
     let tile = TILE as usize;
     for x0 in (0..w).step_by(tile) {
+        if control.is_cancelled() {
+            break;
+        }
         let tw = tile.min(w - x0);
         let npix = tw * th;
         scr.acc[..npix].fill([0.0; 6]);

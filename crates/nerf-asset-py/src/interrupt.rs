@@ -3,7 +3,7 @@
 //! threads, where asking sees nothing. So the work runs on a scoped thread with the GIL
 //! released while the calling thread waits for it, asking every [`POLL`] (and not at all
 //! when the work finishes sooner): a handler that raises (SIGINT's `KeyboardInterrupt`)
-//! cancels the work's token, the work stops within a band of tiles, chunks or combinations,
+//! cancels the work's token, the work stops within a tile, a chunk or a combination,
 //! its result is dropped, so nothing is published, and the handler's exception is raised.
 
 use std::sync::mpsc::{channel, RecvTimeoutError};

@@ -1,5 +1,4 @@
-"""Array inputs must be real numbers. (Ctrl-C during long work is not tested here: the
-polling in src/interrupt.rs did not see a simulated interrupt in time; see issue 21.)"""
+"""Array inputs must be real numbers. (Ctrl-C during long work: test_interrupt.py.)"""
 
 import numpy as np
 import pytest

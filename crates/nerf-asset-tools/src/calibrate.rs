@@ -129,7 +129,7 @@ pub struct CalibrateOptions {
     /// Sample size, both classes together (half each).
     pub samples: usize,
     pub seed: u64,
-    /// Polled before each group of combinations: once cancelled, calibration stops with
+    /// Polled before each combination: once cancelled, calibration stops with
     /// `BackendError::Cancelled`.
     pub cancel: Option<CancelToken>,
 }
@@ -157,18 +157,24 @@ pub fn calibrate<B: Backend>(
     let combos = Combination::all();
     // Models differ only in (grid_mode, weight_layout, warp): prepare each once.
     let mut scored: Vec<(Combination, Vec<f32>, DensityReport)> = Vec::with_capacity(combos.len());
-    for chunk in combos.chunks(4) {
-        if options
+    let cancelled = || {
+        options
             .cancel
             .as_ref()
             .is_some_and(CancelToken::is_cancelled)
-        {
+    };
+    for chunk in combos.chunks(4) {
+        if cancelled() {
             return Err(ToolsError::Backend(BackendError::Cancelled));
         }
         let conv = chunk[0].apply(base);
         let model0 = Model::new(asset, &conv)?;
         let prepared = backend.prepare(&model0)?;
         for combo in chunk {
+            // Each combination queries every sampled node: on a large grid that is seconds.
+            if cancelled() {
+                return Err(ToolsError::Backend(BackendError::Cancelled));
+            }
             let conv = combo.apply(base);
             // Same network; only the node lattice (order, alignment) changes.
             let lattice = NodeLattice::with(

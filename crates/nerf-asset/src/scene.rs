@@ -139,7 +139,7 @@ impl Scene {
         self.render(&camera, &options, &Control::NONE)
     }
 
-    /// Renders one frame under `control` (progress; cancellation per band of tiles on the
+    /// Renders one frame under `control` (progress; cancellation per tile on the
     /// CPU, per wavefront sync on wgpu, failing with [`BackendError::Cancelled`]).
     pub fn render(
         &mut self,

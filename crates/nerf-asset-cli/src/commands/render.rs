@@ -232,7 +232,7 @@ pub fn run(args: &Args) -> Result<Status> {
         let t = Instant::now();
         let done_before = i as u64 * pixels;
         let on_progress = |done: usize, _total: usize| bar.set_position(done_before + done as u64);
-        // Ctrl-C stops the frame within a band of tiles (cpu) or a batch of dispatches (wgpu).
+        // Ctrl-C stops the frame within a tile (cpu) or a batch of dispatches (wgpu).
         let control = Control::new()
             .cancel(crate::cancel::token())
             .progress(&on_progress);

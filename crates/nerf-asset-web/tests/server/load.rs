@@ -199,8 +199,8 @@ fn a_client_that_leaves_cancels_its_render() {
         200
     );
     leave_after(addr, SLOW, Duration::from_millis(300));
-    // The CPU backend polls the token once per band of tiles, so the stop lands when the
-    // bands in progress end.
+    // The CPU backend polls the token once per tile, so the stop lands when the tiles in
+    // progress end.
     let r = get_with(addr, "/render?src=sphere.gltf&width=8&height=8", "");
     assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
     let stats = server.render_stats();
