@@ -481,18 +481,11 @@ fn check_soak(what: &str, s: Soak) {
 
 #[test]
 fn soak_turntable_keeps_memory_flat_on_cpu() {
-    // Since the CLI moved onto the engine, about one cpu run in four ends with its RSS floor
-    // 40-50 MiB above the warm one while massif shows the live heap flat (350-760 KB): freed
-    // blocks of the main arena that glibc has not returned, not a leak (issue 11 note). A leak
-    // grows in every run, so the soak fails only when two runs in a row grow.
-    let first = soak("cpu", &[]);
-    if first.end_kib.saturating_sub(first.warm_kib) < SOAK_BOUND_KIB {
-        return check_soak("cpu", first);
-    }
-    eprintln!(
-        "soak cpu: first run grew {} KiB; running once more",
-        first.end_kib - first.warm_kib
-    );
+    // No retry: the first growing run fails. From the engine move (2026-12-17) until a later
+    // change (not bisected), about one cpu run in four kept 40-50 MiB of freed main-arena
+    // blocks and this test ran twice. On 2026-12-22 heaptrack showed ~60 allocations per
+    // frame and a 394 KB peak heap over the whole 200-frame run, 26 CLI runs peaked at 10.9-11.4 MiB and
+    // 10 runs of this test in a row grew 116-120 KiB (BENCHMARKS.md "Soak").
     check_soak("cpu", soak("cpu", &[]));
 }
 
