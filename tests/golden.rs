@@ -226,7 +226,7 @@ fn skips_on_and_off_agree_within_two_levels() {
             .zip(&brute.rgba)
             .map(|(s, b)| (s - b).abs())
             .fold(0.0f32, f32::max);
-        if worst > 2.0 / 255.0 {
+        if worst > nerf_asset_core::agreement::PIXEL_TOLERANCE {
             let name = format!("skips-{kind:?}-occupancy-{occupancy}");
             let at = save(&name, &rgb(&skip), &rgb(&brute), 3);
             panic!(

@@ -68,7 +68,7 @@ fn rays_missing_the_box_are_exactly_background_and_renders_are_deterministic() {
     assert!(a.stats.samples_evaluated > 0);
     // The generic path agrees with the SIMD one within the section 14 pixel tolerance.
     let g = Cpu::new().without_simd().render(&m, &cam, &o).unwrap();
-    assert!(max_diff(&a, &g) <= 2.0 / 255.0);
+    assert!(max_diff(&a, &g) <= agreement::PIXEL_TOLERANCE);
 }
 
 #[test]
@@ -96,7 +96,10 @@ fn solid_box_skips_on_and_off_agree_and_colour_is_analytic() {
     brute_o.occupancy_skip = false;
     let brute = Cpu::new().render(&m, &oblique, &brute_o).unwrap();
     let d = max_diff(&skip, &brute);
-    assert!(d <= 2.0 / 255.0, "skips change the image by {d}");
+    assert!(
+        d <= agreement::PIXEL_TOLERANCE,
+        "skips change the image by {d}"
+    );
     assert!(skip.stats.samples_evaluated * 5 < brute.stats.samples_evaluated);
     assert!(skip.stats.skipped_distance > 0 && skip.stats.skipped_occupancy > 0);
     for only in [(true, false), (false, true)] {

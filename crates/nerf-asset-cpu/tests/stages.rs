@@ -85,12 +85,13 @@ fn naive_view(m: &Model, feats: &[f32], d: Vec3) -> Vec<f32> {
     naive_mlp(&m.vdep, &z)
 }
 
-/// SEMANTICS.md section 14: encoded features 1e-5 + 1e-5|x|, MLP outputs 1e-4 + 1e-4|x|.
-fn assert_close(what: &str, got: &[f32], want: &[f32], abs: f32) {
+/// SEMANTICS.md section 14 (`agreement::ENCODE` for encoded features, `agreement::MLP` for
+/// MLP outputs), reporting the worst element as a multiple of the tolerance.
+fn assert_close(what: &str, got: &[f32], want: &[f32], tol: agreement::Tolerance) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     let mut worst = (0.0f32, 0usize);
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        let err = (g - w).abs() / (abs + abs * w.abs());
+        let err = (g - w).abs() / (tol.abs + tol.rel * w.abs());
         if err > worst.0 {
             worst = (err, i);
         }
@@ -322,12 +323,17 @@ fn probes_match_naive_semantics_for_all_conventions_and_shapes() {
                 let v = cpu.view(&m, &feats, &dirs).unwrap();
                 for (i, p) in pts.iter().enumerate() {
                     let want_e = naive_encode(&core, *p);
-                    assert_close("encode", &e[i * el..(i + 1) * el], &want_e, 1e-5);
+                    assert_close(
+                        "encode",
+                        &e[i * el..(i + 1) * el],
+                        &want_e,
+                        agreement::ENCODE,
+                    );
                     let want_s = naive_mlp(&core.spatial, &want_e);
-                    assert_close("spatial", &s[i * so..(i + 1) * so], &want_s, 1e-4);
+                    assert_close("spatial", &s[i * so..(i + 1) * so], &want_s, agreement::MLP);
                     let want_v = naive_view(&core, &feats[i * nf..(i + 1) * nf], dirs[i]);
                     let vo = core.vdep_outputs();
-                    assert_close("view", &v[i * vo..(i + 1) * vo], &want_v, 1e-4);
+                    assert_close("view", &v[i * vo..(i + 1) * vo], &want_v, agreement::MLP);
                 }
             }
         }

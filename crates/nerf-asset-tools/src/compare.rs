@@ -13,6 +13,7 @@ use glam::Vec3;
 use nerf_asset::Backend;
 use nerf_asset_core::agreement::{
     pixel_errors, PixelAgreement, Tolerance, DEPTH_DIAGONAL, ENCODE, MLP, PIXEL_FRACTION,
+    PIXEL_TOLERANCE,
 };
 use nerf_asset_core::{
     reference, resolve_orbit, Asset, Camera, CameraRequest, Conventions, GridMode, Image, Model,
@@ -353,7 +354,7 @@ pub fn compare_asset<A: Backend, B: Backend>(
             1,
             &sb,
             &sa,
-            2.0 / 255.0,
+            PIXEL_TOLERANCE,
             &mut files,
         )?;
     }

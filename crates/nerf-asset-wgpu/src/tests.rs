@@ -3,7 +3,7 @@
 
 use glam::{UVec3, Vec3};
 use half::f16;
-use nerf_asset_core::{reference, Backend, Control, Conventions, GridMode, Model};
+use nerf_asset_core::{agreement, reference, Backend, Control, Conventions, GridMode, Model};
 use nerf_asset_format::{Asset, Grid, HashGrid, Layer, Optional};
 use nerf_asset_testkit::shapes::Seeded;
 
@@ -146,7 +146,7 @@ fn kernels_match_the_scalar_reference() {
             for (j, w) in want.iter().enumerate() {
                 let g = enc[i * want.len() + j];
                 assert!(
-                    (g - w).abs() <= 1e-5 + 1e-5 * w.abs(),
+                    agreement::ENCODE.holds(*w, g),
                     "encode T={t} point {q} [{j}]: {g} vs {w}"
                 );
             }
@@ -187,7 +187,7 @@ fn mlp_and_render_run() {
         for j in 0..8 {
             let g = s[i * 8 + j];
             assert!(
-                (g - h[j]).abs() <= 1e-4 + 1e-4 * h[j].abs(),
+                agreement::MLP.holds(h[j], g),
                 "spatial {q} [{j}]: {g} vs {}",
                 h[j]
             );
