@@ -301,7 +301,8 @@ fn lint(root: &Path) -> Step {
 
 /// Turns incremental compilation off for every cargo this run starts (a one-shot build gains
 /// nothing from it, and its session directories were a third of target/), and says how much
-/// disk is left, warning when a cold run may not fit: a full run builds about 8 GB.
+/// disk is left, warning when a cold run may not fit: a cold full run left 3.7 GB of target/
+/// (2026-12-22; 22 GB before debug info was cut to line tables).
 fn build_disk_note(root: &Path) -> String {
     if std::env::var_os("CARGO_INCREMENTAL").is_none() {
         std::env::set_var("CARGO_INCREMENTAL", "0");
@@ -320,8 +321,8 @@ fn build_disk_note(root: &Path) -> String {
     match free_kib {
         Some(k) => {
             let gib = k as f64 / (1024.0 * 1024.0);
-            if gib < 10.0 {
-                format!("WARNING: only {gib:.1} GiB free; a cold run builds about 8 GB of target/")
+            if gib < 6.0 {
+                format!("WARNING: only {gib:.1} GiB free; a cold run builds about 4 GB of target/")
             } else {
                 format!("{gib:.1} GiB free")
             }
