@@ -4,7 +4,6 @@
 //! appended to `$NERF_ASSET_TEST_LOG` ([`record`]), which `cargo xtask test` sets, so its
 //! summary counts skips that libtest's output capture would hide.
 
-use std::io::Write;
 use std::sync::OnceLock;
 
 use nerf_asset_wgpu::Wgpu;
@@ -48,15 +47,7 @@ pub fn record(line: &str) {
     if line.starts_with("SKIPPED") {
         eprintln!("{line}");
     }
-    if let Some(path) = std::env::var_os("NERF_ASSET_TEST_LOG") {
-        if let Ok(mut f) = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-        {
-            let _ = f.write_all(format!("{line}\n").as_bytes());
-        }
-    }
+    nerf_asset_testkit::test_log::record(line);
 }
 
 /// The known problem covering `test` on this adapter, if any: names must match exactly.

@@ -6,13 +6,14 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use glam::{Mat4, Vec3};
+use glam::Vec3;
 use serde_json::json;
 
 #[path = "support/validator.rs"]
 mod validator;
 
 use nerf_asset_fit::procedural::checker_sphere;
+use nerf_asset_testkit::poses::c2w_towards_origin as c2w;
 
 fn run(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_nerf-asset"))
@@ -104,20 +105,6 @@ fn bad_meshes_get_one_line_naming_the_file() {
         );
         assert!(!out.exists());
     }
-}
-
-/// A camera-to-world (Blender convention) from `eye` towards the origin, as rows.
-fn c2w(eye: Vec3) -> serde_json::Value {
-    let f = (-eye).normalize();
-    let r = f.cross(Vec3::Z).normalize();
-    let u = r.cross(f);
-    let m = Mat4::from_cols(
-        r.extend(0.0),
-        u.extend(0.0),
-        (-f).extend(0.0),
-        eye.extend(1.0),
-    );
-    json!(m.transpose().to_cols_array_2d())
 }
 
 /// A posed dataset of `n` 32 x 32 views of the committed two-spheres fixture, rendered by

@@ -4,9 +4,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use glam::{Mat4, Vec3};
+use glam::Vec3;
 use nerf_asset_fit::mesh::srgb_to_linear;
 use nerf_asset_fit::procedural::{checker_sphere, glb_bytes};
+use nerf_asset_testkit::poses::c2w_towards_origin as c2w;
 use nerf_asset_tools::synth::analytic::TWO_SPHERES;
 use serde_json::{json, Value};
 
@@ -31,19 +32,6 @@ fn run(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
 
 macro_rules! args {
     ($($a:expr),* $(,)?) => { &[$(std::ffi::OsStr::new(&$a)),*] };
-}
-
-fn c2w(eye: Vec3) -> Value {
-    let f = (-eye).normalize();
-    let r = f.cross(Vec3::Z).normalize();
-    let u = r.cross(f);
-    let m = Mat4::from_cols(
-        r.extend(0.0),
-        u.extend(0.0),
-        (-f).extend(0.0),
-        eye.extend(1.0),
-    );
-    json!(m.transpose().to_cols_array_2d())
 }
 
 /// The analytic two-spheres scene as a glTF mesh: one unit sphere, placed twice by node

@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use nerf_asset_testkit::test_log::record;
+
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../fixtures")
@@ -138,20 +140,6 @@ fn wgpu_adapter(test: &str) -> Option<String> {
         .expect("the summary names the adapter")
         .to_string();
     Some(name)
-}
-
-/// Appends `line` to `$NERF_ASSET_TEST_LOG` (set by `cargo xtask test`, which counts skips).
-fn record(line: &str) {
-    use std::io::Write;
-    if let Some(path) = std::env::var_os("NERF_ASSET_TEST_LOG") {
-        if let Ok(mut f) = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-        {
-            let _ = f.write_all(format!("{line}\n").as_bytes());
-        }
-    }
 }
 
 #[test]

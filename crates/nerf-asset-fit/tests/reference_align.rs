@@ -2,12 +2,13 @@
 //! `two-spheres` asset and a tessellated mesh of the same two balls, rendered at the cameras of
 //! a transforms.json, agree in silhouette and colour (and a wrong pose does not).
 
-use glam::{Mat4, Vec2, Vec3, Vec4};
+use glam::{Vec2, Vec3, Vec4};
 use nerf_asset::{Conventions, Engine};
 use nerf_asset_fit::eval::{dataset_views, evaluate_mesh, orbit_views};
 use nerf_asset_fit::mesh::{gltf_to_asset, srgb_to_linear, Material, Mesh};
 use nerf_asset_fit::procedural::checker_sphere;
 use nerf_asset_fit::{Appearance, Dataset, MeshOracle};
+use nerf_asset_testkit::poses::c2w_towards_origin as c2w;
 use nerf_asset_tools::synth::analytic::TWO_SPHERES;
 use nerf_asset_tools::synth::{synthesize, AnalyticKind, SynthKind, SynthSpec};
 use serde_json::json;
@@ -46,20 +47,6 @@ fn two_spheres_mesh() -> Mesh {
     m.uvs = [vec![Vec2::ZERO; n], vec![Vec2::ZERO; n]];
     m.colours = vec![Vec4::ONE; n];
     m
-}
-
-/// Camera-to-world (Blender convention) from `eye` towards the origin, +Z up.
-fn c2w(eye: Vec3) -> serde_json::Value {
-    let f = (-eye).normalize();
-    let r = f.cross(Vec3::Z).normalize();
-    let u = r.cross(f);
-    let m = Mat4::from_cols(
-        r.extend(0.0),
-        u.extend(0.0),
-        (-f).extend(0.0),
-        eye.extend(1.0),
-    );
-    json!(m.transpose().to_cols_array_2d())
 }
 
 #[test]

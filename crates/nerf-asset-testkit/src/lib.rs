@@ -4,8 +4,11 @@
 //! What it is for: seeded example assets valid by construction ([`example`]), seeded random
 //! assets of any shapes and a solid box known in closed form ([`shapes`]), and the hostile
 //! corpus of invalid and loadable-but-odd files with the code and path the reader must report
-//! for each ([`hostile`]). It depends on the format crate only, so any crate may use it.
+//! for each ([`hostile`]), transforms.json poses ([`poses`]) and the skip log `cargo xtask
+//! test` counts ([`test_log`]). It depends on the format crate only, so any crate may use it.
 
 pub mod example;
 pub mod hostile;
+pub mod poses;
 pub mod shapes;
+pub mod test_log;

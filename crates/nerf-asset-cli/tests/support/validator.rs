@@ -26,17 +26,8 @@ fn runner() -> Option<PathBuf> {
 }
 
 fn record(line: &str) {
-    use std::io::Write;
     eprintln!("{line}");
-    if let Some(path) = std::env::var_os("NERF_ASSET_TEST_LOG") {
-        if let Ok(mut f) = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-        {
-            let _ = writeln!(f, "{line}");
-        }
-    }
+    nerf_asset_testkit::test_log::record(line);
 }
 
 /// The runner, or `None` after recording the skip of `what` (a panic where the validator is
