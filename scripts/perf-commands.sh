@@ -26,29 +26,23 @@ median() { sort -g | awk '{ v[NR] = $1 } END { print v[int((NR + 1) / 2)] }'; }
 # The render phase of a `--timings` line in ms (it prints "render 418 ms" or "render 1.23 s").
 phase_ms() { grep -o 'render [0-9.]* m\?s' | head -1 | awk '{ print ($3 == "s") ? $2 * 1000 : $2 }'; }
 
-echo "== render 800 x 800, demo torus (README's first command), cpu (2 threads): wall s, render phase ms"
-for i in $(seq "$RUNS"); do
-  /usr/bin/time -f "%e" -o "$OUT/t" $BIN render fixtures/demo/torus.gltf -o "$OUT/r.png" \
-    --force --width 800 --height 800 --backend cpu --timings 2>"$OUT/err" >"$OUT/log"
-  wall=$(cat "$OUT/t")
-  phase=$(phase_ms <"$OUT/err")
-  echo "run $i: wall $wall s, render $phase ms; $(grep timings "$OUT/err")"
-  echo "$wall" >>"$OUT/demo_wall"
-  echo "$phase" >>"$OUT/demo_phase"
-done
-echo "median: wall $(median <"$OUT/demo_wall") s, render phase $(median <"$OUT/demo_phase") ms"
-
-echo "== render 800 x 800, full-size sphere, cpu (2 threads): wall s, render phase ms"
-for i in $(seq "$RUNS"); do
-  /usr/bin/time -f "%e" -o "$OUT/t" $BIN render target/perf/sphere-full.gltf -o "$OUT/r.png" \
-    --force --width 800 --height 800 --backend cpu --timings 2>"$OUT/err" >"$OUT/log"
-  wall=$(cat "$OUT/t")
-  phase=$(phase_ms <"$OUT/err")
-  echo "run $i: wall $wall s, render $phase ms; $(grep timings "$OUT/err")"
-  echo "$wall" >>"$OUT/render_wall"
-  echo "$phase" >>"$OUT/render_phase"
-done
-echo "median: wall $(median <"$OUT/render_wall") s, render phase $(median <"$OUT/render_phase") ms"
+# render_runs LABEL ASSET NAME: RUNS 800 x 800 cpu renders of ASSET, each run's wall time and
+# render phase, then their medians (kept in $OUT/NAME_wall and $OUT/NAME_phase).
+render_runs() {
+  echo "== render 800 x 800, $1, cpu (2 threads): wall s, render phase ms"
+  for i in $(seq "$RUNS"); do
+    /usr/bin/time -f "%e" -o "$OUT/t" $BIN render "$2" -o "$OUT/r.png" \
+      --force --width 800 --height 800 --backend cpu --timings 2>"$OUT/err" >"$OUT/log"
+    wall=$(cat "$OUT/t")
+    phase=$(phase_ms <"$OUT/err")
+    echo "run $i: wall $wall s, render $phase ms; $(grep timings "$OUT/err")"
+    echo "$wall" >>"$OUT/$3_wall"
+    echo "$phase" >>"$OUT/$3_phase"
+  done
+  echo "median: wall $(median <"$OUT/$3_wall") s, render phase $(median <"$OUT/$3_phase") ms"
+}
+render_runs "demo torus (README's first command)" fixtures/demo/torus.gltf demo
+render_runs "full-size sphere" target/perf/sphere-full.gltf render
 
 echo "== inspect, full-size random asset: wall s, peak RSS MiB"
 for i in $(seq "$RUNS"); do

@@ -61,12 +61,7 @@ impl PixelAgreement {
         let same = a.len() == b.len();
         let n = a.len().min(b.len());
         let mut r = measure(n, stride, channels, 1.0, PIXEL_TOLERANCE, |i| {
-            let d = (a[i] - b[i]).abs();
-            if d.is_nan() {
-                f32::INFINITY
-            } else {
-                d
-            }
+            float_diff(a[i], b[i])
         });
         if !same {
             r.mean = f64::INFINITY;
@@ -110,17 +105,20 @@ pub fn pixel_errors(a: &[f32], b: &[f32], stride: usize, channels: usize) -> Vec
     (0..a.len().min(b.len()) / stride)
         .map(|p| {
             (0..channels.min(stride))
-                .map(|c| {
-                    let d = (a[stride * p + c] - b[stride * p + c]).abs();
-                    if d.is_nan() {
-                        f32::INFINITY
-                    } else {
-                        d
-                    }
-                })
+                .map(|c| float_diff(a[stride * p + c], b[stride * p + c]))
                 .fold(0.0, f32::max)
         })
         .collect()
+}
+
+/// `|a - b|`, a NaN on either side counted as infinitely far.
+fn float_diff(a: f32, b: f32) -> f32 {
+    let d = (a - b).abs();
+    if d.is_nan() {
+        f32::INFINITY
+    } else {
+        d
+    }
 }
 
 /// The agreement of `len` values as `stride`-value pixels; `diff(i)` is value `i`'s

@@ -30,7 +30,7 @@ CASES = {
     # Calibration samples the density grid's nodes: a baked grid with millions of them.
     "calibrate": ("asset = asset.bake(density_shape=[160, 160, 160], distance_shape=[8, 8, 8], backend='cpu')",
                   "asset.calibrate(samples=4_000_000, backend='cpu')"),
-    "query": ("points = np.random.default_rng(0).uniform(-1, 1, (20_000_000, 3)).astype(np.float32)",
+    "query": ("points = np.random.default_rng(0).random((20_000_000, 3), dtype=np.float32) * 2 - 1",
               "asset.query(points, backend='cpu')"),
 }
 
