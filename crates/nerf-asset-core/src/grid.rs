@@ -119,6 +119,16 @@ impl GridGeometry {
         g.max(Vec3::ZERO).min(self.shape_minus_one())
     }
 
+    /// How fast the continuous index grows per unit of asset-frame length along each axis
+    /// (before the clamp): `(N - 1) / extent` (node) or `N / extent` (cell).
+    pub fn index_scale(&self) -> Vec3 {
+        let per_unit = match self.align {
+            GridAlign::Node => self.shape_minus_one(),
+            GridAlign::Cell => self.shape_f32(),
+        };
+        per_unit / (self.bbox_max - self.bbox_min)
+    }
+
     /// The 8 nodes around continuous index `g` (upper index clamped to N - 1).
     #[inline]
     pub fn cell(&self, g: Vec3) -> GridCell {

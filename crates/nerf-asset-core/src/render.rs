@@ -11,9 +11,11 @@ pub struct RenderOptions {
     pub distance_skip: bool,
     /// Section 9 occupancy skip (default on).
     pub occupancy_skip: bool,
-    /// Cross empty blocks of the density grid without reading the grids ([`crate::blocks`];
-    /// default on). It visits and skips exactly the steps the occupancy skip does, so the
-    /// image and the statistics do not change; off only to measure or test that.
+    /// The march's exact shortcuts (default on): empty blocks of the density grid crossed
+    /// without reading the grids ([`crate::blocks`]); on the CPU also runs of unoccupied steps
+    /// taken at once and no distance blend where no jump can start. They visit and skip
+    /// exactly the steps the plain march does, so the image and the statistics do not
+    /// change; off only to measure or test that.
     pub block_skip: bool,
     pub background: [f32; 3],
     pub exposure: f32,
