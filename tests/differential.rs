@@ -108,6 +108,7 @@ fn spec_with_bias(bias: std::ops::Range<f32>) -> impl Strategy<Value = Spec> {
                     table_size,
                     features,
                     base_res,
+                    res: None,
                     spatial_hidden: sh,
                     n_feat,
                     vdep_hidden: vh,

@@ -3,10 +3,10 @@
 //! known in closed form.
 
 use half::f16;
-use nerf_asset_format::{mlp, Asset, Grid, HashGrid, Layer, Optional};
+use nerf_asset_format::{mlp, Asset, Grid, Layer};
+use rand::distributions::uniform::{SampleRange, SampleUniform};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde_json::Map;
 
 /// The workspace's one seeded generator (ChaCha8, as everywhere else) with the two draws the
 /// tests and benches use.
@@ -23,6 +23,11 @@ impl Seeded {
     /// Uniform in [lo, hi).
     pub fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
         lo + (hi - lo) * self.0.gen::<f32>()
+    }
+    /// `rand`'s `gen_range` (its own rounding, not [`Seeded::uniform`]'s: the specs'
+    /// assets were tuned on its stream).
+    pub fn range<T: SampleUniform, R: SampleRange<T>>(&mut self, range: R) -> T {
+        self.0.gen_range(range)
     }
 }
 
@@ -75,20 +80,6 @@ impl Shapes {
     }
 }
 
-fn layers(rng: &mut Seeded, n_in: usize, outs: &[usize]) -> Vec<Layer> {
-    let mut n = n_in;
-    outs.iter()
-        .map(|&o| {
-            let a = 2.0 / (n as f32).sqrt();
-            let logical: Vec<f32> = (0..n * o).map(|_| rng.uniform(-a, a)).collect();
-            let bias = (0..o).map(|_| rng.uniform(-0.5, 0.5)).collect();
-            let l = layer(&logical, bias, n, o);
-            n = o;
-            l
-        })
-        .collect()
-}
-
 /// A layer from logical row-major weights `W[i * n_out + o]`, stored in the readme layout.
 pub fn layer(logical: &[f32], bias: Vec<f32>, n_in: usize, n_out: usize) -> Layer {
     Layer {
@@ -99,52 +90,10 @@ pub fn layer(logical: &[f32], bias: Vec<f32>, n_in: usize, n_out: usize) -> Laye
     }
 }
 
-/// Seeded random weights and table; density grid with about half the nodes empty.
+/// Seeded random weights and table of `shapes`, noise grids with about half the nodes empty
+/// ([`crate::specs::build_with_noise_grids`]).
 pub fn random_asset(shapes: &Shapes, seed: u64) -> Asset {
-    let mut rng = Seeded::new(seed);
-    let s = shapes;
-    let table = (0..s.levels * s.table_size * s.features)
-        .map(|_| f16::from_f32(rng.uniform(-1.0, 1.0)))
-        .collect();
-    let spatial = layers(&mut rng, s.levels * s.features, &s.spatial);
-    let nf = s.spatial.last().copied().unwrap_or(4) - 4;
-    let vdep = layers(&mut rng, nf + 6 * s.viewdir_pos_freq, &s.vdep);
-    let mut grid = |shape: [usize; 3], max: f32| Grid {
-        shape,
-        data: (0..shape.iter().product::<usize>())
-            .map(|_| {
-                let v = rng.next_u64();
-                if v & 1 == 0 {
-                    0
-                } else {
-                    (v >> 8) as u8
-                }
-            })
-            .collect(),
-        max,
-    };
-    let density = grid(s.density_shape, 20.0);
-    let distance = grid(s.distance_shape, 0.5);
-    Asset {
-        hash_grid: HashGrid {
-            shape: [s.levels, s.table_size, s.features],
-            res: s.res.clone(),
-            table,
-        },
-        spatial_mlp: spatial,
-        vdep_mlp: vdep,
-        density,
-        distance,
-        sigma_threshold: nerf_asset_format::defaults::sigma_threshold(),
-        optional: Optional {
-            viewdir_pos_freq: Some(s.viewdir_pos_freq as u32),
-            spatial_mlp_layer_num: Some(s.spatial.len() as u32),
-            vdep_mlp_layer_num: Some(s.vdep.len() as u32),
-            ..Optional::default()
-        },
-        mesh: None,
-        unknown: Map::new(),
-    }
+    crate::specs::build_with_noise_grids(&crate::specs::Spec::from_shapes(shapes, seed))
 }
 
 /// The solid box of [`solid_box`]: occupied for warped `u` in `[BOX_LO, BOX_HI]^3`.
