@@ -119,21 +119,11 @@ impl GridGeometry {
         g.max(Vec3::ZERO).min(self.shape_minus_one())
     }
 
-    /// How fast the continuous index grows per unit of asset-frame length along each axis
-    /// (before the clamp): `(N - 1) / extent` (node) or `N / extent` (cell).
-    pub fn index_scale(&self) -> Vec3 {
-        let per_unit = match self.align {
-            GridAlign::Node => self.shape_minus_one(),
-            GridAlign::Cell => self.shape_f32(),
-        };
-        per_unit / (self.bbox_max - self.bbox_min)
-    }
-
     /// The 8 nodes around continuous index `g` (upper index clamped to N - 1).
     #[inline]
     pub fn cell(&self, g: Vec3) -> GridCell {
         // g >= 0 after the clamp, so truncation is floor (and avoids a libm call).
-        let lo = [g.x as usize, g.y as usize, g.z as usize];
+        let lo = [floor_index(g.x), floor_index(g.y), floor_index(g.z)];
         let f = Vec3::new(lo[0] as f32, lo[1] as f32, lo[2] as f32);
         let hi = [
             (lo[0] + 1).min(self.shape[0] - 1),
@@ -164,6 +154,15 @@ impl GridGeometry {
     pub fn max_q(&self, data: &[u8], cell: &GridCell) -> u8 {
         self.corner_qs(data, cell).into_iter().max().unwrap_or(0)
     }
+}
+
+/// `v as usize` for the clamped continuous index `0 <= v <= N - 1` through `i32`: x86 has
+/// a signed conversion but no unsigned one, so `as usize`'s saturation costs a dozen
+/// instructions where this costs a few (the march takes six a step). Equal for
+/// `0 <= v < 2^31`; a grid axis is far shorter.
+#[inline(always)]
+fn floor_index(v: f32) -> usize {
+    (v as i32).max(0) as usize
 }
 
 /// Trilinear blend of `q / 255` of the 8 corner values (corner order), summed in order from 0.

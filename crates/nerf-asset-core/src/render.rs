@@ -12,8 +12,8 @@ pub struct RenderOptions {
     /// Section 9 occupancy skip (default on).
     pub occupancy_skip: bool,
     /// The march's exact shortcuts (default on): empty blocks of the density grid crossed
-    /// without reading the grids ([`crate::blocks`]); on the CPU also runs of unoccupied steps
-    /// taken at once and no distance blend where no jump can start. They visit and skip
+    /// without reading the grids ([`crate::blocks`]); on the CPU also 8 rays marched at once
+    /// in SIMD lanes. They visit and skip
     /// exactly the steps the plain march does, so the image and the statistics do not
     /// change; off only to measure or test that.
     pub block_skip: bool,

@@ -9,7 +9,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::Vec3;
-use nerf_asset_core::grid::{blend_units, distance_value, occupied, unit_values, GridCell};
+use nerf_asset_core::grid::{blend_units, distance_value, occupied, unit_values};
 use nerf_asset_core::ray::{
     alpha, distance_jump, final_pixel, sample_point, slab, subpixel, MIN_TRANSMITTANCE,
 };
@@ -26,6 +26,8 @@ use crate::batch::{Batch, LANES};
 use crate::prepared::CpuModel;
 use crate::simd;
 use crate::stages::encode_dir;
+
+mod lanes;
 
 /// Tile side in pixels; progress is reported per tile (in pixels).
 pub const TILE: u32 = 16;
@@ -61,15 +63,6 @@ struct Ray {
     dist_lo: [u32; 3],
     /// The distance cell's corner values as `q / 255`.
     dist_units: [f32; 8],
-    /// No point of the distance cell can start a jump (its largest corner is too close):
-    /// the step skips the blend (with `Job::fast_forward`).
-    dist_quiet: bool,
-    /// `1 / (d * index scale)` per axis for the density and distance grids: `t` per unit
-    /// of continuous index, what [`fast_forward`] needs to find a cell's exit.
-    inv_gd_occ: Vec3,
-    inv_gd_dist: Vec3,
-    /// The (density, distance) cells [`fast_forward`] last tried from: once per pair.
-    ff_key: ([u32; 3], [u32; 3]),
 }
 
 const NO_CELL: [u32; 3] = [u32::MAX; 3];
@@ -106,12 +99,9 @@ struct Job<'a> {
     vdep_per_sample: bool,
     /// The empty blocks that stand in for density-grid reads (`None`: not used).
     blocks: Option<&'a SkipBlocks>,
-    /// The march's exact shortcuts (with `block_skip`): unoccupied steps taken in runs
-    /// ([`fast_forward`]) and no distance blend in a cell where no jump can start.
-    fast_forward: bool,
-    /// Continuous index per unit length along each axis, density and distance grid.
-    occ_scale: Vec3,
-    dist_scale: Vec3,
+    /// March 8 rays at a time in SIMD lanes ([`lanes`]; with `block_skip`, off: the one-ray
+    /// [`march_group`], the reference the lanes are tested against).
+    lane_march: bool,
 }
 
 fn option_error(option: &'static str, message: String) -> BackendError {
@@ -177,9 +167,7 @@ pub(crate) fn render(
         vdep_per_sample: !(c.split_diffuse_vdep && c.conventions.color_mode == ColorMode::Deferred),
         // Built here, before the bands start, when this render is the first to use them.
         blocks: (o.block_skip && o.occupancy_skip).then(|| m.blocks()),
-        fast_forward: o.block_skip && o.occupancy_skip,
-        occ_scale: m.density.index_scale(),
-        dist_scale: m.distance.index_scale(),
+        lane_march: o.block_skip,
     };
     let (w, h) = (cam.width as usize, cam.height as usize);
     let mut rgba = vec![0.0f32; w * h * 4];
@@ -283,7 +271,11 @@ fn render_band(
                 scr.fs[r * job.nf..(r + 1) * job.nf].fill(0.0);
             }
             stats.rays += ng as u64;
-            march_group(job, scr, ng, &mut stats);
+            if job.lane_march {
+                lanes::march(job, scr, ng, &mut stats);
+            } else {
+                march_group(job, scr, ng, &mut stats);
+            }
             finish_group(job, scr, ng);
         }
         // Mean of the sub-samples; depth weighted by the sub-samples' opacity weights.
@@ -313,10 +305,6 @@ fn start_ray(job: &Job, o: Vec3, d: Vec3, pixel: u32) -> Ray {
         done: true,
         occ_lo: NO_CELL,
         dist_lo: NO_CELL,
-        // A zero component gives an infinite t per index unit: that axis is never left.
-        inv_gd_occ: Vec3::ONE / (d * job.occ_scale),
-        inv_gd_dist: Vec3::ONE / (d * job.dist_scale),
-        ff_key: (NO_CELL, NO_CELL),
         ..Ray::default()
     };
     if let Some((t0, t1)) = slab(o, d, c.bbox_min, c.bbox_max) {
@@ -353,30 +341,22 @@ fn step(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Step {
     stats.steps += 1;
     // One unit coordinate for both grids (they span the same bbox).
     let u = job.m.density.unit(p);
-    let mut dist_cell = None;
     if job.o.distance_skip {
         let g = &job.m.distance;
         let cell = g.cell(g.continuous_index_of_unit(u));
         if lo_key(cell.lo) != ray.dist_lo {
             ray.dist_lo = lo_key(cell.lo);
             ray.dist_units = unit_values(&g.corner_qs(&c.distance.data, &cell));
-            // The blend is a convex combination of the corners (+ rounding, < 1e-5).
-            let top = ray.dist_units.iter().fold(0.0f32, |a, &b| a.max(b)) + 1e-5;
-            let s = distance_value(c.distance.max, top);
-            ray.dist_quiet = distance_jump(ray.t, s, c.distance_spacing, dt).is_none();
         }
-        if !(job.fast_forward && ray.dist_quiet) {
-            let s = distance_value(c.distance.max, blend_units(&ray.dist_units, cell.frac));
-            if let Some(t) = distance_jump(ray.t, s, c.distance_spacing, dt) {
-                stats.skipped_distance += 1;
-                if t <= ray.t {
-                    return Step::Done;
-                }
-                ray.t = t;
-                return Step::Skipped;
+        let s = distance_value(c.distance.max, blend_units(&ray.dist_units, cell.frac));
+        if let Some(t) = distance_jump(ray.t, s, c.distance_spacing, dt) {
+            stats.skipped_distance += 1;
+            if t <= ray.t {
+                return Step::Done;
             }
+            ray.t = t;
+            return Step::Skipped;
         }
-        dist_cell = Some(cell);
     }
     if job.o.occupancy_skip {
         let g = &job.m.density;
@@ -396,143 +376,10 @@ fn step(job: &Job, ray: &mut Ray, stats: &mut RenderStats) -> Step {
                 return Step::Done;
             }
             ray.t = t;
-            if job.fast_forward {
-                fast_forward(job, ray, &cell, dist_cell.as_ref(), stats);
-            }
             return Step::Skipped;
         }
     }
     Step::Sample(p)
-}
-
-/// The `t` a ray may travel from the point with `cell` before its continuous index leaves
-/// the cell along some axis (infinite along an axis the ray does not move on).
-#[inline(always)]
-fn room_in_cell(cell: &GridCell, inv_gd: Vec3) -> f32 {
-    let mut room = f32::INFINITY;
-    for a in 0..3 {
-        let index_left = if inv_gd[a] > 0.0 {
-            1.0 - cell.frac[a]
-        } else {
-            -cell.frac[a]
-        };
-        // 0 x infinity (an axis the ray does not move on) is NaN, which `min` ignores.
-        room = room.min(index_left * inv_gd[a]);
-    }
-    room
-}
-
-/// Largest trilinear blend of the corner values `units` (corner order, as
-/// [`blend_units`]) over the box of fractional positions `lo..=hi`: a multilinear function
-/// is largest at a corner of the box. Blended axis by axis (24 lerps, not 8 full blends).
-#[inline(always)]
-fn trilinear_max(units: &[f32; 8], lo: Vec3, hi: Vec3) -> f32 {
-    let lerp = |a: f32, b: f32, f: f32| a + (b - a) * f;
-    // Along x: the 4 (y, z) edges at x = lo.x and x = hi.x.
-    let x: [[f32; 2]; 4] =
-        std::array::from_fn(|e| [lo.x, hi.x].map(|f| lerp(units[2 * e], units[2 * e + 1], f)));
-    // Along y: per z and x end, at y = lo.y and hi.y.
-    let y: [[f32; 4]; 2] = std::array::from_fn(|z| {
-        let (a, b) = (x[2 * z], x[2 * z + 1]);
-        [
-            lerp(a[0], b[0], lo.y),
-            lerp(a[0], b[0], hi.y),
-            lerp(a[1], b[1], lo.y),
-            lerp(a[1], b[1], hi.y),
-        ]
-    });
-    let mut top = 0.0f32;
-    for k in 0..4 {
-        top = top
-            .max(lerp(y[0][k], y[1][k], lo.z))
-            .max(lerp(y[0][k], y[1][k], hi.z));
-    }
-    top
-}
-
-/// Longest run [`fast_forward`] takes at once (bounds the `t` additions of one call).
-const MAX_RUN: u32 = 4096;
-
-/// Takes at once the steps after an unoccupied one that the march would also skip one by
-/// one: steps whose points stay in the same (unoccupied) density cell and, with the distance
-/// skip, in the same distance cell at a distance where no jump can start. `t` advances by
-/// the same f32 additions and the counters by the same counts, so the image is unchanged.
-///
-/// Why one check proves the run: every step of a cell coordinate (`o + (t + dt/2) d`, the
-/// unit coordinate, the continuous index, its clamp and truncation) is a monotone function of
-/// `t` in f32, so when the last point of the run is in the start cell, all between are. The
-/// trilinear distance is multilinear in the fractional position, so over the box spanned by
-/// the first and last point it is largest at one of that box's corners.
-///
-/// `ray.t` is already the next step's; `cell` and `dist_cell` are the cells of the step just
-/// skipped. Tried once per pair of cells: where it fails it would fail again.
-#[inline(never)]
-fn fast_forward(
-    job: &Job,
-    ray: &mut Ray,
-    cell: &GridCell,
-    dist_cell: Option<&GridCell>,
-    stats: &mut RenderStats,
-) {
-    let key = (ray.occ_lo, ray.dist_lo);
-    if key == ray.ff_key {
-        return;
-    }
-    ray.ff_key = key;
-    let c = &job.m.core;
-    let dt = c.dt;
-    let mut room = room_in_cell(cell, ray.inv_gd_occ);
-    if let Some(dc) = dist_cell {
-        room = room.min(room_in_cell(dc, ray.inv_gd_dist));
-    }
-    // Whole steps that fit, less one for the rounding of the running sum (a NaN gives 0).
-    let fit = (room / dt).min(MAX_RUN as f32) as u32;
-    let run = fit.saturating_sub(1);
-    if run < 2 {
-        return;
-    }
-    // The steps at `t` (inside the box) the march would take next, and the `t` after them.
-    let mut t = ray.t;
-    let mut last = t;
-    let mut n = 0u64;
-    while n < run as u64 && t < ray.t1 {
-        let next = t + dt;
-        if next <= t {
-            // `t` stops changing: the march itself ends this ray.
-            return;
-        }
-        last = t;
-        t = next;
-        n += 1;
-    }
-    if n == 0 {
-        return;
-    }
-    let u = job.m.density.unit(sample_point(ray.o, ray.d, last, dt));
-    let g = &job.m.density;
-    if lo_key(g.cell(g.continuous_index_of_unit(u)).lo) != ray.occ_lo {
-        return;
-    }
-    if let Some(first) = dist_cell {
-        let g = &job.m.distance;
-        let end = g.cell(g.continuous_index_of_unit(u));
-        if lo_key(end.lo) != ray.dist_lo {
-            return;
-        }
-        let (lo, hi) = (first.frac.min(end.frac), first.frac.max(end.frac));
-        // The corner values are <= 1, so either way of rounding the blend is within a few
-        // 1e-7 of the exact trilinear value: 1e-5 covers both.
-        let top = trilinear_max(&ray.dist_units, lo, hi) + 1e-5;
-        let s = distance_value(c.distance.max, top);
-        if distance_jump(ray.t, s, c.distance_spacing, dt).is_some() {
-            return;
-        }
-    }
-    stats.steps += n;
-    stats.skipped_occupancy += n;
-    #[cfg(test)]
-    tests::FAST_FORWARDED.fetch_add(n as usize, Ordering::Relaxed);
-    ray.t = t;
 }
 
 /// Rays stepped in turn, one step each: a step is a long chain of dependent operations
@@ -721,43 +568,12 @@ mod tests {
     use nerf_asset_format::{Document, Limits};
     use nerf_asset_testkit::shapes::Seeded;
 
-    /// Steps taken by [`fast_forward`] runs (all tests of this crate together).
-    pub(super) static FAST_FORWARDED: AtomicUsize = AtomicUsize::new(0);
-
+    /// The 8-lane march (`block_skip`, default on) and the one-ray march give the same bits
+    /// and counters on trained-like content, from outside and inside the box, under both grid
+    /// conventions, with and without distance skipping, depth and supersampling, on the AVX2
+    /// and the generic path.
     #[test]
-    fn trilinear_max_bounds_the_blend_over_its_box() {
-        let mut rng = Seeded::new(5);
-        for _ in 0..2000 {
-            let units: [f32; 8] = std::array::from_fn(|_| (rng.next_u64() % 256) as f32 / 255.0);
-            let a = Vec3::new(
-                rng.uniform(0.0, 1.0),
-                rng.uniform(0.0, 1.0),
-                rng.uniform(0.0, 1.0),
-            );
-            let b = Vec3::new(
-                rng.uniform(0.0, 1.0),
-                rng.uniform(0.0, 1.0),
-                rng.uniform(0.0, 1.0),
-            );
-            let (lo, hi) = (a.min(b), a.max(b));
-            let top = trilinear_max(&units, lo, hi);
-            for k in 0..8 {
-                let f = lo
-                    + (hi - lo)
-                        * Vec3::new(rng.uniform(0.0, 1.0), rng.uniform(0.0, 1.0), k as f32 / 7.0);
-                assert!(blend_units(&units, f) <= top + 1e-6, "{units:?} at {f}");
-            }
-            // It is the largest corner value, not a looser bound.
-            let corner = blend_units(&units, hi).max(blend_units(&units, lo));
-            assert!(top >= corner - 1e-6 && top <= 1.0 + 1e-6);
-        }
-    }
-
-    /// The fast-forwarded march (`block_skip`, default on) and the one-step-at-a-time march
-    /// give the same bits and counters on trained-like content, from outside and inside the
-    /// box, under both grid conventions, with and without distance skipping and depth.
-    #[test]
-    fn fast_forward_changes_no_bit_and_no_counter() {
+    fn lane_march_changes_no_bit_and_no_counter() {
         let path = concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../fixtures/demo/torus.gltf"
@@ -769,62 +585,65 @@ mod tests {
             .remove(0)
             .asset;
         // A distance grid unrelated to the density (any file may have one): jumps start in
-        // and next to empty cells, which the run's distance bound must see.
+        // and next to empty cells.
         let mut noisy = torus.clone();
         let mut rng = Seeded::new(9);
         for q in noisy.distance.data.iter_mut() {
             *q = (rng.next_u64() % 256) as u8;
         }
         noisy.distance.max = 0.4;
-        let before = FAST_FORWARDED.load(Ordering::Relaxed);
-        let cpu = crate::Cpu::new();
-        for asset in [&torus, &noisy] {
-            for (grid_order, grid_align) in [
-                (GridOrder::C, GridAlign::Node),
-                (GridOrder::F, GridAlign::Cell),
-            ] {
-                let conv = Conventions {
-                    grid_order,
-                    grid_align,
-                    ..Conventions::default()
-                };
-                let m = cpu.prepare(&Model::new(asset, &conv).unwrap()).unwrap();
-                for (dist, elev, azim) in
-                    [(2.5, 30.0, 315.0), (0.6, 10.0, 40.0), (3.5, 70.0, 123.0)]
-                {
-                    let p = OrbitParams {
-                        dist,
-                        elev,
-                        azim,
-                        lookat: [0.0; 3],
-                        fov_deg: 50.0,
+        for cpu in [crate::Cpu::new(), crate::Cpu::new().without_simd()] {
+            for asset in [&torus, &noisy] {
+                for (grid_order, grid_align) in [
+                    (GridOrder::C, GridAlign::Node),
+                    (GridOrder::F, GridAlign::Cell),
+                ] {
+                    let conv = Conventions {
+                        grid_order,
+                        grid_align,
+                        ..Conventions::default()
                     };
-                    let cam = Camera::orbit(&p, 48, 40);
-                    for (distance_skip, spp, depth) in
-                        [(true, 1, false), (false, 4, true), (true, 4, true)]
+                    let m = cpu.prepare(&Model::new(asset, &conv).unwrap()).unwrap();
+                    for (dist, elev, azim) in
+                        [(2.5, 30.0, 315.0), (0.6, 10.0, 40.0), (3.5, 70.0, 123.0)]
                     {
-                        let mut o = RenderOptions::from_asset(asset);
-                        (o.distance_skip, o.spp, o.depth) = (distance_skip, spp, depth);
-                        let fast = cpu.render(&m, &cam, &o).unwrap();
-                        o.block_skip = false;
-                        let slow = cpu.render(&m, &cam, &o).unwrap();
-                        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                        let what =
-                            format!("{conv:?} {p:?} distance skip {distance_skip} spp {spp}");
-                        assert_eq!(bits(&fast.rgba), bits(&slow.rgba), "{what}");
-                        assert_eq!(
-                            fast.depth.as_deref().map(bits),
-                            slow.depth.as_deref().map(bits),
-                            "{what}"
-                        );
-                        assert_eq!(fast.stats, slow.stats, "{what}");
+                        let p = OrbitParams {
+                            dist,
+                            elev,
+                            azim,
+                            lookat: [0.0; 3],
+                            fov_deg: 50.0,
+                        };
+                        let cam = Camera::orbit(&p, 48, 40);
+                        for (distance_skip, occupancy_skip, spp, depth) in [
+                            (true, true, 1, false),
+                            (false, true, 4, true),
+                            (true, false, 1, true),
+                            (true, true, 4, true),
+                        ] {
+                            let mut o = RenderOptions::from_asset(asset);
+                            (o.distance_skip, o.occupancy_skip) = (distance_skip, occupancy_skip);
+                            (o.spp, o.depth) = (spp, depth);
+                            let lanes = cpu.render(&m, &cam, &o).unwrap();
+                            o.block_skip = false;
+                            let one = cpu.render(&m, &cam, &o).unwrap();
+                            let bits =
+                                |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                            let what = format!(
+                                "{conv:?} {p:?} skips {distance_skip}/{occupancy_skip} spp {spp}"
+                            );
+                            assert_eq!(bits(&lanes.rgba), bits(&one.rgba), "{what}");
+                            assert_eq!(
+                                lanes.depth.as_deref().map(bits),
+                                one.depth.as_deref().map(bits),
+                                "{what}"
+                            );
+                            assert_eq!(lanes.stats, one.stats, "{what}");
+                            assert!(lanes.stats.samples_evaluated > 0, "{what}");
+                        }
                     }
                 }
             }
         }
-        assert!(
-            FAST_FORWARDED.load(Ordering::Relaxed) > before,
-            "no run was fast-forwarded"
-        );
     }
 }

@@ -170,6 +170,29 @@ pub(crate) fn layer64_fma<const FMA: bool>(
     false
 }
 
+/// Runs `f` inside a function compiled for AVX2 + FMA + F16C when `fma` is set (the caller
+/// obtained it from [`fma_available`]), so that the `#[inline(always)]` code `f` calls is
+/// vectorized for AVX2 there; otherwise runs `f` as it is (SSE2). For lane loops that must
+/// not change their results with the instruction set: nothing here fuses a multiply-add that
+/// the code does not write as one.
+#[inline(always)]
+pub(crate) fn with_avx2<R>(fma: bool, f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2,fma,f16c")]
+        fn inner<R>(f: impl FnOnce() -> R) -> R {
+            f()
+        }
+        if fma && fma_available() {
+            // SAFETY: `fma_available` verified at run time that the CPU supports AVX2, FMA
+            // and F16C, the features `inner` is compiled for.
+            return unsafe { inner(f) };
+        }
+    }
+    let _ = fma;
+    f()
+}
+
 /// Defines `pub(crate) fn $name(fma: bool, args..)` calling `$generic::<true>` compiled with
 /// AVX2 + FMA when `fma` is set (the caller obtained it from [`fma_available`]), else
 /// `$generic::<false>`.

@@ -1,0 +1,326 @@
+//! The section 9 march of [`W`] rays at once, one ray per SIMD lane.
+//!
+//! A march step is a long chain of dependent operations (sample point, unit coordinate,
+//! continuous index, cell, trilinear distance, jump test, occupancy cell), so one ray at a
+//! time is latency bound. Here every step is written as loops over [`W`] lanes of plain
+//! arrays, which the compiler vectorizes (AVX2 when the CPU has it, see
+//! [`crate::simd::with_avx2`]; SSE2 otherwise). Each lane performs the same IEEE operations in
+//! the same order as the scalar [`super::step`] (no fused multiply-add anywhere), so the steps,
+//! samples, counters and pixels are bit-identical to it: only the bookkeeping differs. What
+//! lanes do rarely (a new grid cell's corner values, a sample, the end of a ray) is scalar.
+//!
+//! Rounds work as in [`super::march_group`]: each live ray is taken to its next sample once
+//! per round; a lane whose ray reaches a sample or ends takes the next ray of the round.
+
+use glam::Vec3;
+use nerf_asset_core::grid::{occupied, unit_values, GridGeometry};
+use nerf_asset_core::{GridAlign, RenderStats, SkipBlocks};
+
+use super::{evaluate, Job, Scratch};
+use crate::batch::LANES;
+
+/// Rays marched side by side: one AVX2 register of f32.
+const W: usize = 8;
+/// A lane without a ray.
+const FREE: u32 = u32::MAX;
+/// A lower node no cell has: the lane must look its cell up.
+const NO_NODE: f32 = -1.0;
+
+/// What a step needs of one grid, as per-axis constants: `g = u * a - b` before the clamp
+/// (`a = N - 1, b = 0` for node alignment, `a = N, b = 0.5` for cell; `x - 0 == x`, so node
+/// alignment rounds as `u * (N - 1)` does) and the clamp bound `N - 1`.
+struct Axes {
+    a: [f32; 3],
+    b: f32,
+    top: [f32; 3],
+}
+
+impl Axes {
+    fn new(g: &GridGeometry) -> Axes {
+        let n = g.shape.map(|v| v as f32);
+        let (a, b) = match g.align {
+            GridAlign::Node => (n.map(|v| v - 1.0), 0.0),
+            GridAlign::Cell => (n, 0.5),
+        };
+        Axes {
+            a,
+            b,
+            top: n.map(|v| v - 1.0),
+        }
+    }
+
+    /// Clamped continuous index per axis, its lower node (as f32: exact, a grid axis is far
+    /// below 2^24 nodes) and fractional position, of unit coordinates `u`; as
+    /// `GridGeometry::continuous_index_of_unit` and `cell` compute them.
+    #[inline(always)]
+    fn locate<const AVX: bool>(
+        &self,
+        u: &[[f32; W]; 3],
+        g: &mut [[f32; W]; 3],
+        lo: &mut [[f32; W]; 3],
+        frac: &mut [[f32; W]; 3],
+    ) {
+        for a in 0..3 {
+            for l in 0..W {
+                let v = (u[a][l] * self.a[a] - self.b).max(0.0).min(self.top[a]);
+                let n = truncate::<AVX>(v);
+                g[a][l] = v;
+                lo[a][l] = n;
+                frac[a][l] = v - n;
+            }
+        }
+    }
+}
+
+/// `v as i32 as f32` for `0 <= v < 2^31`: one rounding instruction with AVX (the integer
+/// conversion's saturation does not vectorize), the conversion otherwise (SSE2 has no
+/// rounding instruction; `trunc` would be a libm call).
+#[inline(always)]
+fn truncate<const AVX: bool>(v: f32) -> f32 {
+    if AVX {
+        v.trunc()
+    } else {
+        v as i32 as f32
+    }
+}
+
+/// Whether any axis of a lane's lower node differs from the one it looked up last.
+#[inline(always)]
+fn moved_cell(lo: &[[f32; W]; 3], seen: &[[f32; W]; 3], l: usize) -> bool {
+    // `|` rather than `||`: no branch per axis, so the lane loop vectorizes.
+    (lo[0][l] != seen[0][l]) | (lo[1][l] != seen[1][l]) | (lo[2][l] != seen[2][l])
+}
+
+/// The rays in the lanes and what each has looked up.
+struct Lanes {
+    ray: [u32; W],
+    o: [[f32; W]; 3],
+    d: [[f32; W]; 3],
+    t: [f32; W],
+    t1: [f32; W],
+    /// Lower node of the distance cell last looked up (-1: none).
+    dist_lo: [[f32; W]; 3],
+    /// Corner values `q / 255` of the lane's distance cell, corner-major.
+    dist_units: [[f32; W]; 8],
+    occ_lo: [[f32; W]; 3],
+    occ: [bool; W],
+}
+
+impl Lanes {
+    fn load(&mut self, l: usize, r: u32, scr: &Scratch) {
+        let ray = &scr.rays[r as usize];
+        self.ray[l] = r;
+        for a in 0..3 {
+            self.o[a][l] = ray.o[a];
+            self.d[a][l] = ray.d[a];
+        }
+        self.t[l] = ray.t;
+        self.t1[l] = ray.t1;
+        for a in 0..3 {
+            self.dist_lo[a][l] = NO_NODE;
+            self.occ_lo[a][l] = NO_NODE;
+        }
+    }
+}
+
+/// Marches rays `0..ng` of the group to completion, [`W`] at a time: the same result as
+/// [`super::march_group`], vectorized for AVX2 where the CPU has it.
+pub(super) fn march(job: &Job, scr: &mut Scratch, ng: usize, stats: &mut RenderStats) {
+    if job.fma && crate::simd::fma_available() {
+        crate::simd::with_avx2(true, || march_group::<true>(job, scr, ng, stats));
+    } else {
+        march_group::<false>(job, scr, ng, stats);
+    }
+}
+
+/// [`march`]'s loop; `AVX` only inside [`crate::simd::with_avx2`] (it picks `trunc`).
+#[inline(always)]
+pub(super) fn march_group<const AVX: bool>(
+    job: &Job,
+    scr: &mut Scratch,
+    ng: usize,
+    stats: &mut RenderStats,
+) {
+    let m = job.m;
+    let c = &m.core;
+    let dt = c.dt;
+    let half_dt = dt * 0.5;
+    let dist_on = job.o.distance_skip;
+    let occ_on = job.o.occupancy_skip;
+    let dist_axes = Axes::new(&m.distance);
+    let occ_axes = Axes::new(&m.density);
+    let (lo_box, ext) = (c.bbox_min, c.bbox_max - c.bbox_min);
+    let (m_spacing, dist_max) = (c.distance_spacing, c.distance.max);
+    let jump_above = m_spacing + dt;
+
+    let mut lanes = Lanes {
+        ray: [FREE; W],
+        o: [[0.0; W]; 3],
+        d: [[0.0; W]; 3],
+        t: [0.0; W],
+        t1: [0.0; W],
+        dist_lo: [[NO_NODE; W]; 3],
+        dist_units: [[0.0; W]; 8],
+        occ_lo: [[NO_NODE; W]; 3],
+        occ: [false; W],
+    };
+    let mut u = [[0.0f32; W]; 3];
+    let mut p = [[0.0f32; W]; 3];
+    let mut g = [[0.0f32; W]; 3];
+    let mut lo = [[0.0f32; W]; 3];
+    let mut frac = [[0.0f32; W]; 3];
+    let (mut steps, mut jumps, mut skips) = (0u64, 0u64, 0u64);
+
+    scr.active.clear();
+    scr.active
+        .extend((0..ng as u32).filter(|&r| !scr.rays[r as usize].done));
+    while !scr.active.is_empty() {
+        let mut nl = 0;
+        let mut next = 0;
+        for l in 0..W {
+            lanes.ray[l] = FREE;
+            if next < scr.active.len() {
+                let r = scr.active[next];
+                lanes.load(l, r, scr);
+                next += 1;
+            }
+        }
+        loop {
+            let mut live = [false; W];
+            let mut inside = [false; W];
+            for l in 0..W {
+                live[l] = lanes.ray[l] != FREE;
+                // Also false when either is NaN: such a ray ends too.
+                inside[l] = live[l] && lanes.t[l] < lanes.t1[l];
+            }
+            if !live.iter().any(|&v| v) {
+                break;
+            }
+            // Sample point and unit coordinate (`sample_point`, `GridGeometry::unit`).
+            for a in 0..3 {
+                for l in 0..W {
+                    p[a][l] = lanes.o[a][l] + (lanes.t[l] + half_dt) * lanes.d[a][l];
+                    u[a][l] = (p[a][l] - lo_box[a]) / ext[a];
+                }
+            }
+            // Distance skip: the trilinear distance and the jump.
+            let mut jump = [false; W];
+            let mut t_jump = [0.0f32; W];
+            if dist_on {
+                dist_axes.locate::<AVX>(&u, &mut g, &mut lo, &mut frac);
+                for l in 0..W {
+                    if inside[l] && moved_cell(&lo, &lanes.dist_lo, l) {
+                        for a in 0..3 {
+                            lanes.dist_lo[a][l] = lo[a][l];
+                        }
+                        let cell = m.distance.cell(Vec3::new(g[0][l], g[1][l], g[2][l]));
+                        let units = unit_values(&m.distance.corner_qs(&c.distance.data, &cell));
+                        for (b, v) in units.into_iter().enumerate() {
+                            lanes.dist_units[b][l] = v;
+                        }
+                    }
+                }
+                for l in 0..W {
+                    let (fx, fy, fz) = (frac[0][l], frac[1][l], frac[2][l]);
+                    let px = [1.0 - fx, fx];
+                    let py = [1.0 - fy, fy];
+                    let pz = [1.0 - fz, fz];
+                    let mut acc = 0.0f32;
+                    for b in 0..8 {
+                        acc += px[b & 1] * py[b >> 1 & 1] * pz[b >> 2 & 1] * lanes.dist_units[b][l];
+                    }
+                    let s = dist_max * (acc * acc);
+                    jump[l] = inside[l] && s > jump_above;
+                    t_jump[l] = lanes.t[l] + floor_non_negative::<AVX>((s - m_spacing) / dt) * dt;
+                }
+            }
+            // Occupancy skip, for the lanes that did not jump.
+            let mut skip = [false; W];
+            if occ_on {
+                occ_axes.locate::<AVX>(&u, &mut g, &mut lo, &mut frac);
+                for l in 0..W {
+                    if inside[l] && !jump[l] && moved_cell(&lo, &lanes.occ_lo, l) {
+                        for a in 0..3 {
+                            lanes.occ_lo[a][l] = lo[a][l];
+                        }
+                        let cell = m.density.cell(Vec3::new(g[0][l], g[1][l], g[2][l]));
+                        lanes.occ[l] = !job
+                            .blocks
+                            .is_some_and(|bl| bl.is_empty(SkipBlocks::block_of(cell.lo)))
+                            && occupied(m.density.max_q(&c.density.data, &cell), c.q_tau);
+                    }
+                }
+                for l in 0..W {
+                    skip[l] = inside[l] && !jump[l] && !lanes.occ[l];
+                }
+            }
+            // Advance the skipping lanes; note the lanes with an event.
+            let mut event = [false; W];
+            let mut stuck = [false; W];
+            for l in 0..W {
+                let t = lanes.t[l];
+                let moved = if jump[l] { t_jump[l] } else { t + dt };
+                let skipped = jump[l] || skip[l];
+                // A step too small to change `t` in f32 ends the ray (as `step` does).
+                stuck[l] = skipped && moved <= t;
+                let advanced = skipped && !stuck[l];
+                if advanced {
+                    lanes.t[l] = moved;
+                }
+                // Anything but a skip ends the lane's turn: a sample, or the ray's end.
+                event[l] = live[l] && !advanced;
+                steps += inside[l] as u64;
+                jumps += jump[l] as u64;
+                skips += skip[l] as u64;
+            }
+            for l in 0..W {
+                if !event[l] {
+                    continue;
+                }
+                let r = lanes.ray[l];
+                if inside[l] && !stuck[l] {
+                    // A sample to evaluate at this point.
+                    scr.rays[r as usize].t = lanes.t[l];
+                    scr.pts[nl] = Vec3::new(p[0][l], p[1][l], p[2][l]);
+                    scr.lanes[nl] = r;
+                    nl += 1;
+                    if nl == LANES {
+                        evaluate(job, scr, nl, stats);
+                        nl = 0;
+                    }
+                } else {
+                    scr.rays[r as usize].done = true;
+                }
+                // This ray is through for the round: the lane takes the next one.
+                lanes.ray[l] = FREE;
+                if next < scr.active.len() {
+                    let r = scr.active[next];
+                    lanes.load(l, r, scr);
+                    next += 1;
+                }
+            }
+        }
+        if nl > 0 {
+            evaluate(job, scr, nl, stats);
+        }
+        let rays = &scr.rays;
+        scr.active.retain(|&r| !rays[r as usize].done);
+    }
+    stats.steps += steps;
+    stats.skipped_distance += jumps;
+    stats.skipped_occupancy += skips;
+}
+
+/// `nerf_asset_core::ray`'s floor of a jump's step count, in a form that vectorizes: for
+/// `0 < x < 2^23` truncation is the floor; an f32 at or above 2^23 is already an integer;
+/// anything else (zero, negatives, NaN: never a jump) goes to `floor`.
+#[inline(always)]
+fn floor_non_negative<const AVX: bool>(x: f32) -> f32 {
+    if x > 0.0 && x < 8_388_608.0 {
+        truncate::<AVX>(x)
+    } else if x >= 8_388_608.0 {
+        x
+    } else {
+        x.floor()
+    }
+}
