@@ -33,6 +33,9 @@ struct Axes {
     a: [f32; 3],
     b: f32,
     top: [f32; 3],
+    /// Flat-index step per axis under the grid order, and the last node per axis.
+    stride: [usize; 3],
+    last: [usize; 3],
 }
 
 impl Axes {
@@ -46,17 +49,36 @@ impl Axes {
             a,
             b,
             top: n.map(|v| v - 1.0),
+            stride: [0, 1, 2].map(|a| g.index(unit_step(a)) - g.index([0; 3])),
+            last: g.shape.map(|v| v - 1),
         }
     }
 
-    /// Clamped continuous index per axis, its lower node (as f32: exact, a grid axis is far
-    /// below 2^24 nodes) and fractional position, of unit coordinates `u`; as
+    /// The q of the 8 nodes of lane `l`'s cell (lower nodes `lo`) in corner order, as
+    /// `GridGeometry::corner_qs` reads them (the upper node clamped to N - 1).
+    #[inline(always)]
+    fn corner_qs(&self, data: &[u8], lo: &[[f32; W]; 3], l: usize) -> [u8; 8] {
+        let node = [0, 1, 2].map(|a| lo[a][l] as usize);
+        let base: usize = (0..3).map(|a| node[a] * self.stride[a]).sum();
+        let up = [0, 1, 2].map(|a| {
+            if node[a] < self.last[a] {
+                self.stride[a]
+            } else {
+                0
+            }
+        });
+        std::array::from_fn(|b| {
+            data[base + (b & 1) * up[0] + (b >> 1 & 1) * up[1] + (b >> 2 & 1) * up[2]]
+        })
+    }
+
+    /// Lower node per axis (as f32: the truncation of an f32 is exact) and fractional
+    /// position of the clamped continuous index of unit coordinates `u`, as
     /// `GridGeometry::continuous_index_of_unit` and `cell` compute them.
     #[inline(always)]
     fn locate<const AVX: bool>(
         &self,
         u: &[[f32; W]; 3],
-        g: &mut [[f32; W]; 3],
         lo: &mut [[f32; W]; 3],
         frac: &mut [[f32; W]; 3],
     ) {
@@ -64,12 +86,18 @@ impl Axes {
             for l in 0..W {
                 let v = (u[a][l] * self.a[a] - self.b).max(0.0).min(self.top[a]);
                 let n = truncate::<AVX>(v);
-                g[a][l] = v;
                 lo[a][l] = n;
                 frac[a][l] = v - n;
             }
         }
     }
+}
+
+/// The node one step along axis `a` from the origin.
+fn unit_step(a: usize) -> [usize; 3] {
+    let mut n = [0; 3];
+    n[a] = 1;
+    n
 }
 
 /// `v as i32 as f32` for `0 <= v < 2^31`: one rounding instruction with AVX (the integer
@@ -166,7 +194,6 @@ pub(super) fn march_group<const AVX: bool>(
     };
     let mut u = [[0.0f32; W]; 3];
     let mut p = [[0.0f32; W]; 3];
-    let mut g = [[0.0f32; W]; 3];
     let mut lo = [[0.0f32; W]; 3];
     let mut frac = [[0.0f32; W]; 3];
     let (mut steps, mut jumps, mut skips) = (0u64, 0u64, 0u64);
@@ -207,14 +234,13 @@ pub(super) fn march_group<const AVX: bool>(
             let mut jump = [false; W];
             let mut t_jump = [0.0f32; W];
             if dist_on {
-                dist_axes.locate::<AVX>(&u, &mut g, &mut lo, &mut frac);
+                dist_axes.locate::<AVX>(&u, &mut lo, &mut frac);
                 for l in 0..W {
                     if inside[l] && moved_cell(&lo, &lanes.dist_lo, l) {
                         for a in 0..3 {
                             lanes.dist_lo[a][l] = lo[a][l];
                         }
-                        let cell = m.distance.cell(Vec3::new(g[0][l], g[1][l], g[2][l]));
-                        let units = unit_values(&m.distance.corner_qs(&c.distance.data, &cell));
+                        let units = unit_values(&dist_axes.corner_qs(&c.distance.data, &lo, l));
                         for (b, v) in units.into_iter().enumerate() {
                             lanes.dist_units[b][l] = v;
                         }
@@ -237,17 +263,23 @@ pub(super) fn march_group<const AVX: bool>(
             // Occupancy skip, for the lanes that did not jump.
             let mut skip = [false; W];
             if occ_on {
-                occ_axes.locate::<AVX>(&u, &mut g, &mut lo, &mut frac);
+                occ_axes.locate::<AVX>(&u, &mut lo, &mut frac);
                 for l in 0..W {
                     if inside[l] && !jump[l] && moved_cell(&lo, &lanes.occ_lo, l) {
                         for a in 0..3 {
                             lanes.occ_lo[a][l] = lo[a][l];
                         }
-                        let cell = m.density.cell(Vec3::new(g[0][l], g[1][l], g[2][l]));
+                        let node = [0, 1, 2].map(|a| lo[a][l] as usize);
+                        let max_q = || {
+                            occ_axes
+                                .corner_qs(&c.density.data, &lo, l)
+                                .into_iter()
+                                .max()
+                        };
                         lanes.occ[l] = !job
                             .blocks
-                            .is_some_and(|bl| bl.is_empty(SkipBlocks::block_of(cell.lo)))
-                            && occupied(m.density.max_q(&c.density.data, &cell), c.q_tau);
+                            .is_some_and(|bl| bl.is_empty(SkipBlocks::block_of(node)))
+                            && occupied(max_q().unwrap_or(0), c.q_tau);
                     }
                 }
                 for l in 0..W {
