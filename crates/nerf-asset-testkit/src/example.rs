@@ -1,4 +1,4 @@
-//! Deterministic example assets (no randomness crate): valid by construction, any shape.
+//! Deterministic example assets: valid by construction, any shape.
 //!
 //! For tests, benches, fuzz seeds and invalid-fixture bases. Values are pseudo-random but
 //! depend only on the seed; grids hold a ball so they compress like real assets do.
@@ -6,6 +6,8 @@
 use half::f16;
 use nerf_asset_format::defaults;
 use nerf_asset_format::{Asset, Grid, HashGrid, Layer, Mesh, Optional};
+
+use crate::shapes::Seeded;
 
 /// The sizes of an example asset.
 #[derive(Debug, Clone, PartialEq)]
@@ -62,23 +64,6 @@ impl ExampleShape {
     }
 }
 
-/// SplitMix64: a tiny, well-distributed generator so this module needs no `rand`.
-struct Mix(u64);
-
-impl Mix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [-a, a).
-    fn sym(&mut self, a: f32) -> f32 {
-        ((self.next() >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0) * a
-    }
-}
-
 fn ball(shape: [usize; 3], scale: f32) -> Vec<u8> {
     let [nx, ny, nz] = shape;
     let mut out = Vec::with_capacity(nx * ny * nz);
@@ -96,14 +81,16 @@ fn ball(shape: [usize; 3], scale: f32) -> Vec<u8> {
 
 /// An asset of the given shape with every optional key set when `all_optional`.
 pub fn example_asset(s: &ExampleShape, seed: u64, all_optional: bool) -> Asset {
-    let mut rng = Mix(seed);
+    let mut rng = Seeded::new(seed);
     let n = s.levels * s.table_size * s.features;
-    let table: Vec<f16> = (0..n).map(|_| f16::from_f32(rng.sym(1e-2))).collect();
+    let table: Vec<f16> = (0..n)
+        .map(|_| f16::from_f32(rng.uniform(-1e-2, 1e-2)))
+        .collect();
     let res = (0..s.levels).map(|l| 16 + 16 * l as u32).collect();
     let mut layer = |n_in: usize, n_out: usize| {
         let a = (6.0 / (n_in + n_out) as f32).sqrt();
-        let w = (0..n_in * n_out).map(|_| rng.sym(a)).collect();
-        let b = (0..n_out).map(|_| rng.sym(0.1)).collect();
+        let w = (0..n_in * n_out).map(|_| rng.uniform(-a, a)).collect();
+        let b = (0..n_out).map(|_| rng.uniform(-0.1, 0.1)).collect();
         Layer::new(w, b)
     };
     let spatial_in = s.levels * s.features;
@@ -118,9 +105,11 @@ pub fn example_asset(s: &ExampleShape, seed: u64, all_optional: bool) -> Asset {
         layer(s.vdep_hidden, 4),
     ];
     let mesh = s.mesh.map(|(nv, nf)| Mesh {
-        verts: (0..nv * 3).map(|_| f16::from_f32(rng.sym(1.0))).collect(),
+        verts: (0..nv * 3)
+            .map(|_| f16::from_f32(rng.uniform(-1.0, 1.0)))
+            .collect(),
         faces: (0..nf * 3)
-            .map(|_| (rng.next() % nv.max(1) as u64) as i32)
+            .map(|_| (rng.next_u64() % nv.max(1) as u64) as i32)
             .collect(),
     });
     let optional = if all_optional {
