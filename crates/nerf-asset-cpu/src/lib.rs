@@ -9,7 +9,9 @@
 //! Speed: the f16 hash table is read in place (lookups are cache-miss bound, so half the
 //! footprint beats pre-decoding to f32) with per-level prefetch; samples are evaluated in
 //! structure-of-arrays batches of 64 lanes whose layer loops autovectorize, instantiated
-//! twice (generic SSE2, and AVX2 + FMA + F16C chosen at run time, see `simd`).
+//! twice (generic SSE2, and AVX2 + FMA + F16C chosen at run time, see `simd`). The march
+//! takes 8 rays a step in SIMD lanes (`render::lanes`), bit-identical to the one-ray march
+//! that `RenderOptions::block_skip = false` keeps as its reference.
 //! `NERF_ASSET_CPU_NO_SIMD=1` forces the generic path.
 
 // Channel and lane loops index several arrays at once, mirroring SEMANTICS.md's formulas.

@@ -1,7 +1,8 @@
 //! The ray-marching renderer (SEMANTICS.md sections 9-11), parallel over bands of tiles.
 //!
-//! Rays of a tile are marched together: each round, every live ray advances (skips are
-//! scalar) to its next sample to evaluate; those samples are evaluated in SoA batches and
+//! Rays of a tile are marched together: each round, every live ray advances (8 at a time in
+//! SIMD lanes, [`lanes`]; one at a time in [`march_group`], the reference with `block_skip`
+//! off) to its next sample to evaluate; those samples are evaluated in SoA batches and
 //! composited in ray order. A ray's samples are still taken strictly in sequence, so the
 //! result is the per-ray definition exactly, independent of batching and thread count.
 //! Memory: per-thread scratch for one group of rays plus the output image.
