@@ -64,6 +64,9 @@ struct Ray {
     dist_lo: [u32; 3],
     /// The distance cell's corner values as `q / 255`.
     dist_units: [f32; 8],
+    /// The lane march's lower nodes of the same two cells (distance, density; -1: none):
+    /// kept across rounds so a ray's next round starts with its cells known.
+    lane_lo: [[f32; 3]; 2],
 }
 
 const NO_CELL: [u32; 3] = [u32::MAX; 3];
@@ -306,6 +309,7 @@ fn start_ray(job: &Job, o: Vec3, d: Vec3, pixel: u32) -> Ray {
         done: true,
         occ_lo: NO_CELL,
         dist_lo: NO_CELL,
+        lane_lo: [[-1.0; 3]; 2],
         ..Ray::default()
     };
     if let Some((t0, t1)) = slab(o, d, c.bbox_min, c.bbox_max) {

@@ -16,7 +16,7 @@ use glam::Vec3;
 use nerf_asset_core::grid::{occupied, unit_values, GridGeometry};
 use nerf_asset_core::{GridAlign, RenderStats, SkipBlocks};
 
-use super::{evaluate, Job, Scratch};
+use super::{evaluate, Job, Ray, Scratch};
 use crate::batch::LANES;
 
 /// Rays marched side by side: one AVX2 register of f32.
@@ -144,10 +144,27 @@ impl Lanes {
         }
         self.t[l] = ray.t;
         self.t1[l] = ray.t1;
+        // The cells of the ray's last round (-1 before its first), with what they gave.
         for a in 0..3 {
-            self.dist_lo[a][l] = NO_NODE;
-            self.occ_lo[a][l] = NO_NODE;
+            self.dist_lo[a][l] = ray.lane_lo[0][a];
+            self.occ_lo[a][l] = ray.lane_lo[1][a];
         }
+        for b in 0..8 {
+            self.dist_units[b][l] = ray.dist_units[b];
+        }
+        self.occ[l] = ray.occ;
+    }
+
+    /// Keeps lane `l`'s cells in its ray for the ray's next round.
+    fn save(&self, l: usize, ray: &mut Ray) {
+        for a in 0..3 {
+            ray.lane_lo[0][a] = self.dist_lo[a][l];
+            ray.lane_lo[1][a] = self.occ_lo[a][l];
+        }
+        for b in 0..8 {
+            ray.dist_units[b] = self.dist_units[b][l];
+        }
+        ray.occ = self.occ[l];
     }
 }
 
@@ -312,7 +329,9 @@ pub(super) fn march_group<const AVX: bool>(
                 let r = lanes.ray[l];
                 if inside[l] && !stuck[l] {
                     // A sample to evaluate at this point.
-                    scr.rays[r as usize].t = lanes.t[l];
+                    let ray = &mut scr.rays[r as usize];
+                    ray.t = lanes.t[l];
+                    lanes.save(l, ray);
                     scr.pts[nl] = Vec3::new(p[0][l], p[1][l], p[2][l]);
                     scr.lanes[nl] = r;
                     nl += 1;
