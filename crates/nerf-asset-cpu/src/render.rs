@@ -396,9 +396,7 @@ const INTERLEAVE: usize = 8;
 /// order, so interleaving rays changes nothing in the result.
 fn march_group(job: &Job, scr: &mut Scratch, ng: usize, stats: &mut RenderStats) {
     const FREE: u32 = u32::MAX;
-    scr.active.clear();
-    scr.active
-        .extend((0..ng as u32).filter(|&r| !scr.rays[r as usize].done));
+    start_rounds(scr, ng);
     while !scr.active.is_empty() {
         let mut nl = 0;
         let mut next = 0;
@@ -447,9 +445,21 @@ fn march_group(job: &Job, scr: &mut Scratch, ng: usize, stats: &mut RenderStats)
         if nl > 0 {
             evaluate(job, scr, nl, stats);
         }
-        let rays = &scr.rays;
-        scr.active.retain(|&r| !rays[r as usize].done);
+        end_round(scr);
     }
+}
+
+/// The rays of `0..ng` that march at all, into `scr.active`: the first round's rays.
+fn start_rounds(scr: &mut Scratch, ng: usize) {
+    scr.active.clear();
+    scr.active
+        .extend((0..ng as u32).filter(|&r| !scr.rays[r as usize].done));
+}
+
+/// Drops the rays that ended this round from `scr.active`.
+fn end_round(scr: &mut Scratch) {
+    let rays = &scr.rays;
+    scr.active.retain(|&r| !rays[r as usize].done);
 }
 
 /// Evaluates the pending samples of lanes `0..nl` and composites them into their rays.

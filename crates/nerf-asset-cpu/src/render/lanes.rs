@@ -16,7 +16,7 @@ use glam::Vec3;
 use nerf_asset_core::grid::{occupied, unit_values, GridGeometry};
 use nerf_asset_core::{GridAlign, RenderStats, SkipBlocks};
 
-use super::{evaluate, Job, Ray, Scratch};
+use super::{end_round, evaluate, start_rounds, Job, Ray, Scratch};
 use crate::batch::LANES;
 
 /// Rays marched side by side: one AVX2 register of f32.
@@ -215,9 +215,7 @@ pub(super) fn march_group<const AVX: bool>(
     let mut frac = [[0.0f32; W]; 3];
     let (mut steps, mut jumps, mut skips) = (0u64, 0u64, 0u64);
 
-    scr.active.clear();
-    scr.active
-        .extend((0..ng as u32).filter(|&r| !scr.rays[r as usize].done));
+    start_rounds(scr, ng);
     while !scr.active.is_empty() {
         let mut nl = 0;
         let mut next = 0;
@@ -354,8 +352,7 @@ pub(super) fn march_group<const AVX: bool>(
         if nl > 0 {
             evaluate(job, scr, nl, stats);
         }
-        let rays = &scr.rays;
-        scr.active.retain(|&r| !rays[r as usize].done);
+        end_round(scr);
     }
     stats.steps += steps;
     stats.skipped_distance += jumps;
