@@ -170,27 +170,34 @@ pub(crate) fn layer64_fma<const FMA: bool>(
     false
 }
 
-/// Runs `f` inside a function compiled for AVX2 + FMA + F16C when `fma` is set (the caller
-/// obtained it from [`fma_available`]), so that the `#[inline(always)]` code `f` calls is
-/// vectorized for AVX2 there; otherwise runs `f` as it is (SSE2). For lane loops that must
-/// not change their results with the instruction set: nothing here fuses a multiply-add that
-/// the code does not write as one.
+/// Work for [`with_avx2`]: its `run` must be `#[inline(always)]`, so that it (and the
+/// `#[inline(always)]` code it calls) is compiled into `with_avx2`'s AVX2 function. A closure
+/// would not do: LLVM may decline to inline its `call_once` (it did once the march grew), and
+/// the code then runs without AVX2 where it was written for it.
+pub(crate) trait Avx2Work {
+    type Output;
+    fn run(self) -> Self::Output;
+}
+
+/// Runs `work` inside a function compiled for AVX2 + FMA + F16C; only when [`fma_available`]
+/// (the caller checks it first: without AVX2 it must run other code). For lane loops that
+/// must not change their results with the instruction set: nothing here fuses a multiply-add
+/// that the code does not write as one.
 #[inline(always)]
-pub(crate) fn with_avx2<R>(fma: bool, f: impl FnOnce() -> R) -> R {
+pub(crate) fn with_avx2<W: Avx2Work>(work: W) -> W::Output {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx2,fma,f16c")]
-        fn inner<R>(f: impl FnOnce() -> R) -> R {
-            f()
+        fn inner<W: Avx2Work>(work: W) -> W::Output {
+            work.run()
         }
-        if fma && fma_available() {
-            // SAFETY: `fma_available` verified at run time that the CPU supports AVX2, FMA
-            // and F16C, the features `inner` is compiled for.
-            return unsafe { inner(f) };
-        }
+        assert!(fma_available(), "with_avx2 needs AVX2, FMA and F16C");
+        // SAFETY: `fma_available` verified at run time that the CPU supports AVX2, FMA and
+        // F16C, the features `inner` is compiled for.
+        unsafe { inner(work) }
     }
-    let _ = fma;
-    f()
+    #[cfg(not(target_arch = "x86_64"))]
+    work.run()
 }
 
 /// Defines `pub(crate) fn $name(fma: bool, args..)` calling `$generic::<true>` compiled with

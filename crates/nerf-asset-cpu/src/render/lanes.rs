@@ -54,12 +54,18 @@ impl Axes {
         }
     }
 
+    /// Flat index of lane `l`'s lower node.
+    #[inline(always)]
+    fn base(&self, lo: &[[f32; W]; 3], l: usize) -> usize {
+        (0..3).map(|a| lo[a][l] as usize * self.stride[a]).sum()
+    }
+
     /// The q of the 8 nodes of lane `l`'s cell (lower nodes `lo`) in corner order, as
     /// `GridGeometry::corner_qs` reads them (the upper node clamped to N - 1).
     #[inline(always)]
     fn corner_qs(&self, data: &[u8], lo: &[[f32; W]; 3], l: usize) -> [u8; 8] {
         let node = [0, 1, 2].map(|a| lo[a][l] as usize);
-        let base: usize = (0..3).map(|a| node[a] * self.stride[a]).sum();
+        let base = self.base(lo, l);
         let up = [0, 1, 2].map(|a| {
             if node[a] < self.last[a] {
                 self.stride[a]
@@ -172,9 +178,30 @@ impl Lanes {
 /// [`super::march_group`], vectorized for AVX2 where the CPU has it.
 pub(super) fn march(job: &Job, scr: &mut Scratch, ng: usize, stats: &mut RenderStats) {
     if job.fma && crate::simd::fma_available() {
-        crate::simd::with_avx2(true, || march_group::<true>(job, scr, ng, stats));
+        crate::simd::with_avx2(Avx2March {
+            job,
+            scr,
+            ng,
+            stats,
+        });
     } else {
         march_group::<false>(job, scr, ng, stats);
+    }
+}
+
+/// [`march_group`]`::<true>` as [`crate::simd::Avx2Work`].
+struct Avx2March<'a, 'j> {
+    job: &'a Job<'j>,
+    scr: &'a mut Scratch,
+    ng: usize,
+    stats: &'a mut RenderStats,
+}
+
+impl crate::simd::Avx2Work for Avx2March<'_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        march_group::<true>(self.job, self.scr, self.ng, self.stats)
     }
 }
 
