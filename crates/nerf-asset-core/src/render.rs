@@ -13,9 +13,8 @@ pub struct RenderOptions {
     pub occupancy_skip: bool,
     /// The march's exact shortcuts (default on): empty blocks of the density grid crossed
     /// without reading the grids ([`crate::blocks`]); on the CPU also 8 rays marched at once
-    /// in SIMD lanes. They visit and skip
-    /// exactly the steps the plain march does, so the image and the statistics do not
-    /// change; off only to measure or test that.
+    /// in SIMD lanes. They visit and skip exactly the steps the plain march does, so the
+    /// image and the statistics do not change; off only to measure or test that.
     pub block_skip: bool,
     pub background: [f32; 3],
     pub exposure: f32,

@@ -309,7 +309,7 @@ fn start_ray(job: &Job, o: Vec3, d: Vec3, pixel: u32) -> Ray {
         done: true,
         occ_lo: NO_CELL,
         dist_lo: NO_CELL,
-        lane_lo: [[-1.0; 3]; 2],
+        lane_lo: [[lanes::NO_NODE; 3]; 2],
         ..Ray::default()
     };
     if let Some((t0, t1)) = slab(o, d, c.bbox_min, c.bbox_max) {

@@ -24,7 +24,7 @@ const W: usize = 8;
 /// A lane without a ray.
 const FREE: u32 = u32::MAX;
 /// A lower node no cell has: the lane must look its cell up.
-const NO_NODE: f32 = -1.0;
+pub(super) const NO_NODE: f32 = -1.0;
 
 /// What a step needs of one grid, as per-axis constants: `g = u * a - b` before the clamp
 /// (`a = N - 1, b = 0` for node alignment, `a = N, b = 0.5` for cell; `x - 0 == x`, so node
@@ -121,7 +121,7 @@ fn truncate<const AVX: bool>(v: f32) -> f32 {
 /// Whether any axis of a lane's lower node differs from the one it looked up last.
 #[inline(always)]
 fn moved_cell(lo: &[[f32; W]; 3], seen: &[[f32; W]; 3], l: usize) -> bool {
-    // `|` rather than `||`: no branch per axis, so the lane loop vectorizes.
+    // `|` rather than `||`: one branch per lane (the caller's), not one per axis.
     (lo[0][l] != seen[0][l]) | (lo[1][l] != seen[1][l]) | (lo[2][l] != seen[2][l])
 }
 
