@@ -1,10 +1,11 @@
 //! `cargo xtask gen-fixtures [--check] [--full]`: the committed fixtures, generated
 //! deterministically (same bytes on every run and machine).
 //!
-//! `fixtures/valid/`: small valid assets (made by `nerf_asset_tools::synth` and the format
-//! writer); `fixtures/invalid/`: one file per failure class; `fixtures/demo/`: the asset
-//! README's first command renders. Each directory has a MANIFEST.json
-//! saying how every file was made (and, for invalid files, the expected code and JSON path).
+//! `fixtures/valid/`: small valid assets (made by `nerf_asset_tools::synth`, the trainer
+//! `nerf_asset_fit` and the format writer); `fixtures/invalid/`: one file per failure class;
+//! `fixtures/demo/`: the asset README's first command renders. Each directory has a
+//! MANIFEST.json saying how every file was made (and, for invalid files, the expected code and
+//! JSON path).
 //! `--check` regenerates in memory and lists what differs; `--full` also writes a full-size
 //! asset under `target/fixtures-full/` (never committed).
 
@@ -39,6 +40,7 @@ pub fn generate() -> Result<Files> {
     Ok(files)
 }
 
+mod fitted;
 mod invalid;
 mod valid;
 

@@ -1,7 +1,8 @@
 //! Valid fixtures: small deterministic assets written by the format crate's strict writer.
 //!
 //! Random-weight assets come from `nerf_asset_testkit::example` (seeded, any shape); the
-//! analytic scenes (sphere, ...) come from `nerf_asset_tools::synth` once it exists.
+//! analytic scenes (sphere, ...) from `nerf_asset_tools::synth`; a trained one from
+//! `nerf_asset_fit` (fitted.rs).
 
 use std::path::{Path, PathBuf};
 
@@ -110,6 +111,12 @@ pub fn add(files: &mut Files) -> Result<()> {
     let mut manifest = Vec::new();
     let mut all = assets();
     all.extend(analytic_assets()?);
+    let (asset, made_by) = super::fitted::asset()?;
+    all.push(Valid {
+        file: "checker-fit",
+        made_by,
+        asset,
+    });
     for v in all {
         let doc = Document::from_asset(v.asset);
         let gltf = doc
