@@ -3,6 +3,7 @@
 #[macro_use]
 mod conformance;
 mod differential;
+mod fitted;
 mod fullsize;
 mod skew;
 
