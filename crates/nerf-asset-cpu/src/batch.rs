@@ -83,12 +83,20 @@ pub(crate) fn corner_indices(mode: GridMode, lv: Level, c: UVec3, table_size: u3
     let mut idx = [0u32; 8];
     if lv.dense {
         debug_assert_eq!(mode, GridMode::Tcnn);
-        let r = lv.res as u64;
+        let (r, t) = (lv.res as u64, table_size as u64);
+        // (c.x + bx) + (c.y + by) r + (c.z + bz) r^2 = base + bx + by r + bz r^2, exactly.
+        let base = c.x as u64 + c.y as u64 * r + c.z as u64 * r * r;
+        let step = [1, r, r * r];
         for (b, slot) in idx.iter_mut().enumerate() {
-            let x = (c.x + (b & 1) as u32) as u64;
-            let y = (c.y + (b >> 1 & 1) as u32) as u64;
-            let z = (c.z + (b >> 2 & 1) as u32) as u64;
-            *slot = ((x + y * r + z * r * r) % table_size as u64) as u32;
+            let i = base
+                + (b & 1) as u64 * step[0]
+                + (b >> 1 & 1) as u64 * step[1]
+                + (b >> 2 & 1) as u64 * step[2];
+            *slot = if lv.wraps_once {
+                (if i >= t { i - t } else { i }) as u32
+            } else {
+                (i % t) as u32
+            };
         }
         return idx;
     }

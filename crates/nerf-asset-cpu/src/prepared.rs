@@ -16,6 +16,10 @@ use crate::huge::HugeTable;
 pub(crate) struct Level {
     pub res: u32,
     pub dense: bool,
+    /// Dense and every vertex index below twice the table size (`R + R^2 + R^3 < 2T`,
+    /// vertices reach `R`): the index's `% T` is one conditional subtraction. A division
+    /// per corner was the encoder's costliest instruction on the demo torus's dense levels.
+    pub wraps_once: bool,
 }
 
 /// An asset prepared for [`crate::Cpu`]: built by `Backend::prepare`.
@@ -41,9 +45,14 @@ impl CpuModel {
         let levels = core
             .res
             .iter()
-            .map(|&res| Level {
-                res,
-                dense: level_is_dense(core.conventions.grid_mode, res, core.table_size as u32),
+            .map(|&res| {
+                let dense = level_is_dense(core.conventions.grid_mode, res, core.table_size as u32);
+                let (r, t) = (res as u64, core.table_size as u64);
+                Level {
+                    res,
+                    dense,
+                    wraps_once: dense && r + r * r + r * r * r < 2 * t,
+                }
             })
             .collect();
         let max_width = core

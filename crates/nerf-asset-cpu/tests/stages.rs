@@ -188,7 +188,20 @@ fn hash_indices_of_hand_computed_vertices() {
 fn hash_indices_match_reference_for_every_level_and_mode() {
     let cpu = Cpu::new();
     let pts = points(500, 7, 1.1);
-    for shapes in [Shapes::small(), Shapes::full()] {
+    // Dense levels whose vertex indices reach past the table (R = 10, T = 1000: up to 1110,
+    // so `% T` wraps; R = 1, T = 1: up to 3 >= 2T, the encoder's general modulo).
+    let wrapping = Shapes {
+        levels: 4,
+        res: vec![1, 10, 4, 9],
+        ..Shapes::small()
+    };
+    let one_row = Shapes {
+        levels: 2,
+        table_size: 1,
+        res: vec![1, 1],
+        ..Shapes::small()
+    };
+    for shapes in [Shapes::small(), Shapes::full(), wrapping, one_row] {
         let asset = random_asset(&shapes, 3);
         for mode in [GridMode::UniformHash, GridMode::Tcnn] {
             let c = Conventions {
