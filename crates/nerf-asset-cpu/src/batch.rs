@@ -35,9 +35,11 @@ pub(crate) struct Batch {
     pub v: Vec<f32>,
     /// One direction encoding (`6 * viewdir_pos_freq` values).
     pub dir_scratch: Vec<f32>,
-    /// Corner indices and weights of the level being encoded.
-    idx: Vec<[u32; 8]>,
-    wts: Vec<[f32; 8]>,
+    /// Corner indices and weights of the level being encoded, corner-major
+    /// (`idx[b][lane]`), so the first pass of [`encode_levels_generic`] fills them in loops
+    /// over lanes that vectorize.
+    idx: Box<[[u32; LANES]; 8]>,
+    wts: Box<[[f32; LANES]; 8]>,
 }
 
 impl Batch {
@@ -53,8 +55,8 @@ impl Batch {
             z: vec![0.0; c.vdep[0].n_in * LANES],
             v: vec![0.0; c.vdep_outputs() * LANES],
             dir_scratch: vec![0.0; 6 * c.viewdir_pos_freq],
-            idx: vec![[0; 8]; LANES],
-            wts: vec![[0.0; 8]; LANES],
+            idx: Box::new([[0; LANES]; 8]),
+            wts: Box::new([[0.0; LANES]; 8]),
         }
     }
 
@@ -141,9 +143,10 @@ pub(crate) fn corner_weights(w: Vec3) -> [f32; 8] {
 
 /// Encodes lanes `0..batch.n` of `batch.u` into `batch.enc`.
 ///
-/// Per level, a first pass computes every lane's 8 corner indices and weights and prefetches
-/// their table entries; the second pass blends. Lookups are the bottleneck (one cache miss
-/// per corner on the fine levels), and separating the passes lets many misses be in flight.
+/// Per level, a first pass computes every lane's 8 corner indices and weights
+/// ([`corners_of_lanes`]) and prefetches their table entries; the second pass blends.
+/// Lookups are the bottleneck on large tables (one cache miss per corner on the fine
+/// levels), and separating the passes lets many misses be in flight.
 #[inline(always)]
 pub(crate) fn encode_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
     let core = &m.core;
@@ -155,18 +158,18 @@ pub(crate) fn encode_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
     } = batch;
     for (l, &lv) in m.levels.iter().enumerate() {
         let table = &m.table.as_slice()[l * t * f..(l + 1) * t * f];
+        corners_of_lanes::<FMA>(mode, lv, t as u32, &u[..n], idx, wts);
         for s in 0..n {
-            let (c, w) = level_coords(mode, u[s], lv.res);
-            idx[s] = corner_indices(mode, lv, c, t as u32);
-            wts[s] = corner_weights(w);
-            for &i in &idx[s] {
-                crate::simd::prefetch(table, i as usize * f);
+            for corner in idx.iter() {
+                crate::simd::prefetch(table, corner[s] as usize * f);
             }
         }
         if f == 4 {
             // Four features are one SSE vector: 8 vector multiply-adds per lane and level.
             for s in 0..n {
-                let acc = crate::simd::blend4_f16::<FMA>(table, &idx[s], &wts[s]);
+                let ix: [u32; 8] = std::array::from_fn(|b| idx[b][s]);
+                let wt: [f32; 8] = std::array::from_fn(|b| wts[b][s]);
+                let acc = crate::simd::blend4_f16::<FMA>(table, &ix, &wt);
                 for (k, a) in acc.iter().enumerate() {
                     enc[(l * 4 + k) * LANES + s] = *a;
                 }
@@ -176,11 +179,136 @@ pub(crate) fn encode_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
                 for k in 0..f {
                     let mut acc = 0.0f32;
                     for b in 0..8 {
-                        acc =
-                            madd::<FMA>(wts[s][b], table[idx[s][b] as usize * f + k].to_f32(), acc);
+                        let e = table[idx[b][s] as usize * f + k].to_f32();
+                        acc = madd::<FMA>(wts[b][s], e, acc);
                     }
                     enc[(l * f + k) * LANES + s] = acc;
                 }
+            }
+        }
+    }
+}
+
+/// Lanes `0..batch.n`'s corner indices at level `l` as the encoder computes them, into
+/// `out` (the `hash_indices` probe).
+#[inline(always)]
+pub(crate) fn level_indices_generic<const FMA: bool>(
+    m: &CpuModel,
+    batch: &mut Batch,
+    l: usize,
+    out: &mut [[u32; 8]],
+) {
+    let (mode, t) = (m.core.conventions.grid_mode, m.core.table_size as u32);
+    let Batch { u, n, idx, wts, .. } = batch;
+    corners_of_lanes::<FMA>(mode, m.levels[l], t, &u[..*n], idx, wts);
+    for (s, o) in out.iter_mut().enumerate().take(*n) {
+        *o = std::array::from_fn(|b| idx[b][s]);
+    }
+}
+
+/// The 8 corner indices and trilinear weights of every lane's cell at level `lv`,
+/// corner-major: per lane the same operations as `level_coords`, [`corner_weights`] and
+/// [`corner_indices`], written as loops over lanes that vectorize (tested through
+/// `Backend::hash_indices` and the encode stage against the reference).
+#[inline(always)]
+fn corners_of_lanes<const FMA: bool>(
+    mode: GridMode,
+    lv: Level,
+    table_size: u32,
+    u: &[Vec3],
+    idx: &mut [[u32; LANES]; 8],
+    wts: &mut [[f32; LANES]; 8],
+) {
+    let n = u.len().min(LANES);
+    if lv.res >= 1 << 22 {
+        // Beyond the exact integer conversions below (no real asset): the scalar definitions.
+        for (s, &us) in u.iter().enumerate() {
+            let (base, w) = level_coords(mode, us, lv.res);
+            let (ix, wt) = (
+                corner_indices(mode, lv, base, table_size),
+                corner_weights(w),
+            );
+            for b in 0..8 {
+                (idx[b][s], wts[b][s]) = (ix[b], wt[b]);
+            }
+        }
+        return;
+    }
+    // `level_coords`: x = u R (uniform hash) or u (R - 1) + 0.5 (tcnn), 0 <= x <= R < 2^22
+    // (u is in [0, 1]), so truncation is `as u32`'s.
+    let (scale, add) = match mode {
+        GridMode::UniformHash => (lv.res as f32, None),
+        GridMode::Tcnn => (lv.res as f32 - 1.0, Some(0.5f32)),
+    };
+    let mut c = [[0u32; LANES]; 3];
+    let mut w = [[0.0f32; LANES]; 3];
+    let mut x = [[0.0f32; LANES]; 3];
+    for s in 0..n {
+        x[0][s] = u[s].x * scale;
+        x[1][s] = u[s].y * scale;
+        x[2][s] = u[s].z * scale;
+    }
+    if let Some(add) = add {
+        for row in x.iter_mut() {
+            for v in row[..n].iter_mut() {
+                *v += add;
+            }
+        }
+    }
+    for a in 0..3 {
+        for s in 0..n {
+            let v = x[a][s];
+            if FMA {
+                // With AVX: `trunc` is one rounding instruction, and an integer-valued f32
+                // below 2^23 plus 2^23 has the integer in its mantissa bits (the saturating
+                // float -> int conversion does not vectorize).
+                let t = v.trunc();
+                c[a][s] = (t + 8_388_608.0).to_bits() - 0x4B00_0000;
+                w[a][s] = v - t;
+            } else {
+                let ci = v as i32;
+                c[a][s] = ci as u32;
+                w[a][s] = v - ci as f32;
+            }
+        }
+    }
+    // `corner_weights`: (pick_x * pick_y) * pick_z.
+    for (b, row) in wts.iter_mut().enumerate() {
+        let [bx, by, bz] = [b & 1 == 1, b >> 1 & 1 == 1, b >> 2 & 1 == 1];
+        for s in 0..n {
+            let px = if bx { w[0][s] } else { 1.0 - w[0][s] };
+            let py = if by { w[1][s] } else { 1.0 - w[1][s] };
+            let pz = if bz { w[2][s] } else { 1.0 - w[2][s] };
+            row[s] = px * py * pz;
+        }
+    }
+    if lv.dense && lv.wraps_once && table_size < 1 << 31 {
+        // Every index is below 2T < 2^32: u32 arithmetic is exact.
+        let (r, t) = (lv.res, table_size);
+        for (b, row) in idx.iter_mut().enumerate() {
+            let o = [b & 1, b >> 1 & 1, b >> 2 & 1].map(|v| v as u32);
+            for s in 0..n {
+                let i = (c[0][s] + o[0]) + (c[1][s] + o[1]) * r + (c[2][s] + o[2]) * (r * r);
+                row[s] = if i >= t { i - t } else { i };
+            }
+        }
+    } else if !lv.dense && table_size.is_power_of_two() {
+        let mask = table_size - 1;
+        for (b, row) in idx.iter_mut().enumerate() {
+            let o = [b & 1, b >> 1 & 1, b >> 2 & 1].map(|v| v as u32);
+            for s in 0..n {
+                let hx = (c[0][s] + o[0]).wrapping_mul(HASH_PRIMES[0]);
+                let hy = (c[1][s] + o[1]).wrapping_mul(HASH_PRIMES[1]);
+                let hz = (c[2][s] + o[2]).wrapping_mul(HASH_PRIMES[2]);
+                row[s] = (hx ^ hy ^ hz) & mask;
+            }
+        }
+    } else {
+        for s in 0..n {
+            let base = UVec3::new(c[0][s], c[1][s], c[2][s]);
+            let ix = corner_indices(mode, lv, base, table_size);
+            for b in 0..8 {
+                idx[b][s] = ix[b];
             }
         }
     }

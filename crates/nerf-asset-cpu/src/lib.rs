@@ -143,7 +143,8 @@ impl Backend for Cpu {
         pts: &[Vec3],
         level: usize,
     ) -> Result<Vec<[u32; 8]>, BackendError> {
-        self.install(|| stages::hash_indices(m, pts, level))
+        let fma = self.simd();
+        self.install(|| stages::hash_indices(m, pts, level, fma))
     }
 
     fn encode(&self, m: &CpuModel, pts: &[Vec3]) -> Result<Vec<f32>, BackendError> {

@@ -226,12 +226,16 @@ macro_rules! dispatch {
     };
 }
 
-use crate::batch::{encode_generic, spatial_generic, vdep_generic, Batch};
+use crate::batch::{encode_generic, level_indices_generic, spatial_generic, vdep_generic, Batch};
 use crate::prepared::CpuModel;
 
 dispatch!(
     /// Hash-grid encoding of lanes `0..batch.n` (`batch.u` -> `batch.enc`).
     encode => encode_generic(m: &CpuModel, batch: &mut Batch)
+);
+dispatch!(
+    /// The encoder's corner indices at one level (`batch.u` -> `out`).
+    level_indices => level_indices_generic(m: &CpuModel, batch: &mut Batch, l: usize, out: &mut [[u32; 8]])
 );
 dispatch!(
     /// Spatial MLP (`batch.enc` -> `batch.s`).

@@ -5,13 +5,12 @@ use glam::Vec3;
 use nerf_asset_core::grid::{blend_unit, distance_value, occupied};
 use nerf_asset_core::query::check_query_lengths;
 use nerf_asset_core::reference::{
-    activate_feature, density_from_raw, encode_direction, level_coords, sample_color_with_diffuse,
-    sigmoid, warp,
+    activate_feature, density_from_raw, encode_direction, sample_color_with_diffuse, sigmoid, warp,
 };
 use nerf_asset_core::{BackendError, QueryOutput};
 use rayon::prelude::*;
 
-use crate::batch::{corner_indices, Batch, LANES};
+use crate::batch::{Batch, LANES};
 use crate::prepared::CpuModel;
 use crate::simd;
 
@@ -140,28 +139,27 @@ pub(crate) fn encode_dir(m: &CpuModel, d: Vec3, out: &mut [f32]) {
     );
 }
 
+/// The corner indices the encoder computes at `level` (its own lane code, so the probe's
+/// exact comparison with the reference covers it).
 pub(crate) fn hash_indices(
     m: &CpuModel,
     pts: &[Vec3],
     level: usize,
+    fma: bool,
 ) -> Result<Vec<[u32; 8]>, BackendError> {
     check_points(pts, "point")?;
-    let lv = *m.levels.get(level).ok_or_else(|| {
-        BackendError::InvalidInput(format!(
+    if level >= m.levels.len() {
+        return Err(BackendError::InvalidInput(format!(
             "level {level} out of range: the asset has {} levels",
             m.levels.len()
-        ))
-    })?;
-    let c = &m.core;
-    let mode = c.conventions.grid_mode;
-    Ok(pts
-        .par_iter()
-        .map(|p| {
-            let u = warp(c.conventions.warp, *p, c.warp_bound, c.bbox_min, c.bbox_max);
-            let (base, _) = level_coords(mode, u, lv.res);
-            corner_indices(mode, lv, base, c.table_size as u32)
-        })
-        .collect())
+        )));
+    }
+    let mut out = vec![[0u32; 8]; pts.len()];
+    for_batches(m, pts, 1, &mut out, |batch, _, p, o| {
+        load_points(m, batch, p);
+        simd::level_indices(fma, m, batch, level, o);
+    });
+    Ok(out)
 }
 
 pub(crate) fn encode(m: &CpuModel, pts: &[Vec3], fma: bool) -> Result<Vec<f32>, BackendError> {

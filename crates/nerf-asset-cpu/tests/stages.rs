@@ -186,7 +186,12 @@ fn hash_indices_of_hand_computed_vertices() {
 
 #[test]
 fn hash_indices_match_reference_for_every_level_and_mode() {
-    let cpu = Cpu::new();
+    for cpu in [Cpu::new(), Cpu::new().without_simd()] {
+        hash_indices_match_reference_on(&cpu);
+    }
+}
+
+fn hash_indices_match_reference_on(cpu: &Cpu) {
     let pts = points(500, 7, 1.1);
     // Dense levels whose vertex indices reach past the table (R = 10, T = 1000: up to 1110,
     // so `% T` wraps; R = 1, T = 1: up to 3 >= 2T, the encoder's general modulo).
