@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Whole-command timings of the speed issues, as a user runs them: README's first command
 # (`render` 800 x 800 of the committed demo torus, CPU, 2 threads: trained-like content at
-# about 9.8 network samples per ray), `render` 800 x 800 of the full-size sphere (CPU, 2 threads), `inspect` of the full-size random asset (wall time and
+# about 9.8 network samples per ray), the same of the fitted fixture (7.3 samples a ray) and,
+# when it exists, the fitted Duck, `render` 800 x 800 of the full-size sphere (CPU, 2
+# threads), `inspect` of the full-size random asset (wall time and
 # peak RSS), and `bench`'s full query on 1M points of that asset. Each command runs RUNS
 # times (default 7); the script prints every run and the median.
 #
@@ -42,6 +44,15 @@ render_runs() {
   echo "median: wall $(median <"$OUT/$3_wall") s, render phase $(median <"$OUT/$3_phase") ms"
 }
 render_runs "demo torus (README's first command)" fixtures/demo/torus.gltf demo
+render_runs "fitted checker sphere (fixtures/valid/checker-fit.gltf)" fixtures/valid/checker-fit.gltf fitted
+# The fitted Duck (issue 25's fitted-asset target) when scripts/fit-figures.sh has made it:
+#   RUNS=duck-default-300 scripts/fit-figures.sh
+DUCK=target/fit-figures/duck-default-300.gltf
+if [ -f "$DUCK" ]; then
+  render_runs "fitted Duck (default preset, 300 s)" "$DUCK" duck
+else
+  echo "== (skipped: no $DUCK; RUNS=duck-default-300 scripts/fit-figures.sh makes it)"
+fi
 render_runs "full-size sphere" target/perf/sphere-full.gltf render
 
 echo "== inspect, full-size random asset: wall s, peak RSS MiB"
