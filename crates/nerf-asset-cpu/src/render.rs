@@ -482,13 +482,19 @@ fn evaluate(job: &Job, scr: &mut Scratch, nl: usize, stats: &mut RenderStats) {
     let act = c.conventions.feature_activation;
     let (nf, el) = (job.nf, job.enc_len);
     if job.vdep_per_sample {
-        for (lane, &r) in lanes[..nl].iter().enumerate() {
-            for f in 0..nf {
-                batch.z[f * LANES + lane] = activate_feature(act, Batch::at(&batch.s, 4 + f, lane));
+        // Row by row: each row of `z` is written contiguously (a lane at a time, 24 and
+        // more rows apart, the stores were a tenth of the render on the fitted fixture).
+        let (z, sbuf) = (&mut batch.z[..], &batch.s[..]);
+        for f in 0..nf {
+            let (src, dst) = (&sbuf[(4 + f) * LANES..][..nl], &mut z[f * LANES..][..nl]);
+            for (d, &v) in dst.iter_mut().zip(src) {
+                *d = activate_feature(act, v);
             }
-            let e = &denc[r as usize * el..(r as usize + 1) * el];
-            for (j, v) in e.iter().enumerate() {
-                batch.z[(nf + j) * LANES + lane] = *v;
+        }
+        for j in 0..el {
+            let dst = &mut z[(nf + j) * LANES..][..nl];
+            for (d, &r) in dst.iter_mut().zip(&lanes[..nl]) {
+                *d = denc[r as usize * el + j];
             }
         }
         batch.n = nl;
