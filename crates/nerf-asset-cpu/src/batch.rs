@@ -159,9 +159,11 @@ pub(crate) fn encode_generic<const FMA: bool>(m: &CpuModel, batch: &mut Batch) {
     for (l, &lv) in m.levels.iter().enumerate() {
         let table = &m.table.as_slice()[l * t * f..(l + 1) * t * f];
         corners_of_lanes::<FMA>(mode, lv, t as u32, &u[..n], idx, wts);
-        for s in 0..n {
-            for corner in idx.iter() {
-                crate::simd::prefetch(table, corner[s] as usize * f);
+        if lv.prefetch {
+            for s in 0..n {
+                for corner in idx.iter() {
+                    crate::simd::prefetch(table, corner[s] as usize * f);
+                }
             }
         }
         if f == 4 {

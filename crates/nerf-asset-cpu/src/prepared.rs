@@ -20,7 +20,14 @@ pub(crate) struct Level {
     /// vertices reach `R`): the index's `% T` is one conditional subtraction. A division
     /// per corner was the encoder's costliest instruction on the demo torus's dense levels.
     pub wraps_once: bool,
+    /// The rows this level can touch exceed [`PREFETCH_ABOVE`] bytes: worth prefetching
+    /// (a smaller level stays in L1 / L2, where the prefetch loop is pure overhead).
+    pub prefetch: bool,
 }
+
+/// Level footprint above which the encoder prefetches its corner rows: half a Zen 2 core's
+/// L2 (the measured machine's), about a quarter of most desktop cores'.
+const PREFETCH_ABOVE: u64 = 256 << 10;
 
 /// An asset prepared for [`crate::Cpu`]: built by `Backend::prepare`.
 #[derive(Debug, Clone)]
@@ -48,10 +55,18 @@ impl CpuModel {
             .map(|&res| {
                 let dense = level_is_dense(core.conventions.grid_mode, res, core.table_size as u32);
                 let (r, t) = (res as u64, core.table_size as u64);
+                // A dense level reads rows 0..=R + R^2 + R^3 (wrapped into the table).
+                let rows = if dense {
+                    (r + r * r + r * r * r + 1).min(t)
+                } else {
+                    t
+                };
+                let row_bytes = (core.features * std::mem::size_of::<f16>()) as u64;
                 Level {
                     res,
                     dense,
                     wraps_once: dense && r + r * r + r * r * r < 2 * t,
+                    prefetch: rows * row_bytes > PREFETCH_ABOVE,
                 }
             })
             .collect();
