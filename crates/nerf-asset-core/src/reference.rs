@@ -90,7 +90,11 @@ pub fn deferred_pixel(a: f32, cd: [f32; 3], v_rgb: [f32; 3]) -> [f32; 3] {
 /// Whether a level is dense (indexed without hashing): only under `tcnn`, when `R^3 <= T`.
 #[inline]
 pub fn level_is_dense(mode: GridMode, res: u32, table_size: u32) -> bool {
-    mode == GridMode::Tcnn && (res as u64).pow(3) <= table_size as u64
+    // A file may state resolutions up to 2^24, whose cube overflows u64: never dense.
+    mode == GridMode::Tcnn
+        && (res as u64)
+            .checked_pow(3)
+            .is_some_and(|cube| cube <= table_size as u64)
 }
 
 /// Table index of vertex `v` at a level of resolution `res`.
@@ -218,6 +222,9 @@ mod tests {
         assert!(level_is_dense(GridMode::Tcnn, 80, 524_288));
         assert!(!level_is_dense(GridMode::Tcnn, 81, 524_288));
         assert!(!level_is_dense(GridMode::UniformHash, 8, 524_288));
+        // The largest resolution the format allows: its cube does not fit in u64.
+        assert!(!level_is_dense(GridMode::Tcnn, 1 << 24, u32::MAX));
+        assert!(level_is_dense(GridMode::Tcnn, 1625, u32::MAX));
         assert_eq!(
             vertex_index(GridMode::Tcnn, UVec3::new(2, 3, 4), 10, 4096),
             2 + 30 + 400
