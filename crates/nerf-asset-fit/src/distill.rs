@@ -181,6 +181,21 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// What [`export`](crate::export::export) needs to place a network fitted in this frame
+    /// with `opt`'s grids and background.
+    pub fn export_options(&self, opt: &FitOptions, cancel: Option<CancelToken>) -> ExportOptions {
+        ExportOptions {
+            bbox_min: self.bbox_min,
+            bbox_max: self.bbox_max,
+            content_min: self.content_min,
+            content_max: self.content_max,
+            background: opt.background,
+            density_shape: opt.density_shape,
+            distance_shape: opt.distance_shape,
+            cancel,
+        }
+    }
+
     pub fn new(bounds: (Vec3, Vec3), shape: &NetShape, margin: f32) -> Result<Frame, FitError> {
         let (lo, hi) = bounds;
         if !(lo.is_finite() && hi.is_finite()) || hi.cmplt(lo).any() {
@@ -462,16 +477,7 @@ pub fn fit_surface<O: SurfaceOracle + ?Sized>(
 ) -> Result<(Asset, FitReport), FitError> {
     let (net, frame, mut report) = train(oracle, opt, control)?;
     let t = Instant::now();
-    let export_opt = ExportOptions {
-        bbox_min: frame.bbox_min,
-        bbox_max: frame.bbox_max,
-        content_min: frame.content_min,
-        content_max: frame.content_max,
-        background: opt.background,
-        density_shape: opt.density_shape,
-        distance_shape: opt.distance_shape,
-        cancel: control.cancel.cloned(),
-    };
+    let export_opt = frame.export_options(opt, control.cancel.cloned());
     let mut on_bake = |b: BakeProgress| {
         if let Some(p) = control.progress {
             p(&FitProgress::Bake(b));

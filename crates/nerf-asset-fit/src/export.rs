@@ -8,7 +8,7 @@ use glam::Vec3;
 use half::f16;
 use serde_json::Map;
 
-use nerf_asset_core::{CancelToken, Conventions, WeightLayout};
+use nerf_asset_core::{Backend, CancelToken, Conventions, WeightLayout};
 use nerf_asset_format::{defaults, mlp, Asset, Grid, HashGrid, Layer, Optional};
 use nerf_asset_tools::bake::{self, BakeOptions, BakeProgress};
 
@@ -127,17 +127,22 @@ pub fn export(
     opt: &ExportOptions,
     progress: &mut dyn FnMut(BakeProgress),
 ) -> Result<Asset, FitError> {
+    export_on(nerf_asset::Engine::cpu().backend(), net, opt, progress)
+}
+
+/// [`export`] with the grids baked on `backend` (`gen-fixtures` bakes its fitted fixture on
+/// a one-thread generic CPU, so its bytes do not depend on the machine).
+pub fn export_on<B: Backend>(
+    backend: &B,
+    net: &Network,
+    opt: &ExportOptions,
+    progress: &mut dyn FnMut(BakeProgress),
+) -> Result<Asset, FitError> {
     let asset = unbaked_asset(net, opt)?;
     let options = BakeOptions {
         cancel: opt.cancel.clone(),
         ..BakeOptions::default()
     };
-    let (asset, _) = bake::bake(
-        nerf_asset::Engine::cpu().backend(),
-        &asset,
-        &Conventions::default(),
-        &options,
-        progress,
-    )?;
+    let (asset, _) = bake::bake(backend, &asset, &Conventions::default(), &options, progress)?;
     Ok(asset)
 }

@@ -16,14 +16,12 @@
 //! libm's `expf` / `logf` (CI runs on this machine's image).
 
 use anyhow::{Context, Result};
-use nerf_asset_core::Conventions;
 use nerf_asset_fit::distill::{self, Appearance, Budget, FitControl, FitOptions};
-use nerf_asset_fit::export::{self, ExportOptions};
+use nerf_asset_fit::export;
 use nerf_asset_fit::net::{geometric_res, NetShape, Preset};
 use nerf_asset_fit::procedural::checker_sphere;
 use nerf_asset_fit::{coarse, mesh_oracle, Mesh, MeshOracle};
 use nerf_asset_format::Asset;
-use nerf_asset_tools::bake::{self, BakeOptions};
 
 /// The trainer's thread count (fixed: the fixture's bytes depend on it).
 pub const THREADS: usize = 2;
@@ -62,29 +60,9 @@ pub fn asset() -> Result<(Asset, String)> {
     let opt = options();
     let (net, frame, _) = distill::train(&oracle, &opt, &FitControl::default())
         .context("training the checker sphere")?;
-    let unbaked = export::unbaked_asset(
-        &net,
-        &ExportOptions {
-            bbox_min: frame.bbox_min,
-            bbox_max: frame.bbox_max,
-            content_min: frame.content_min,
-            content_max: frame.content_max,
-            background: opt.background,
-            density_shape: opt.density_shape,
-            distance_shape: opt.distance_shape,
-            cancel: None,
-        },
-    )
-    .context("exporting the network")?;
     let cpu = nerf_asset_cpu::Cpu::with_threads(1)?.without_simd();
-    let (mut asset, _) = bake::bake(
-        &cpu,
-        &unbaked,
-        &Conventions::default(),
-        &BakeOptions::default(),
-        &mut |_| {},
-    )
-    .context("baking the fitted asset's grids")?;
+    let mut asset = export::export_on(&cpu, &net, &frame.export_options(&opt, None), &mut |_| {})
+        .context("exporting the network and baking its grids")?;
     asset.mesh = Some(coarse);
     let s = &opt.shape;
     let made_by = format!(
