@@ -30,7 +30,7 @@ pub const RENDER_CASES: u32 = 24;
 
 /// `n` cases (at least; `NERF_ASSET_PROPTEST_CASES` raises, never lowers), failures persisted
 /// to `tests/proptest-regressions/<file>`. Records the count for `cargo xtask test`'s summary.
-fn cases(test: &str, n: u32, file: &'static str) -> Config {
+pub fn cases(test: &str, n: u32, file: &'static str) -> Config {
     let n = std::env::var("NERF_ASSET_PROPTEST_CASES")
         .ok()
         .and_then(|v| v.parse::<u32>().ok())
@@ -529,15 +529,31 @@ pub fn render_agrees<A: Backend, B: Backend>(
     render_agrees_with(cpu, gpu, c, |g, gm| g.render(gm, c.cam, c.o).unwrap())
 }
 
-fn camera_strategy() -> impl Strategy<Value = (f32, f32, f32, f32, u32, u32)> {
+/// Orbit cameras at distances `dist` (elevation, azimuth, field of view, small frame sizes
+/// with the 64 / 65 workgroup edges and a 2-pixel height): see [`orbit_camera`].
+pub fn camera_strategy(
+    dist: std::ops::Range<f32>,
+) -> impl Strategy<Value = (f32, f32, f32, f32, u32, u32)> {
     (
-        1.6f32..3.5,
+        dist,
         -80.0f32..80.0,
         0.0f32..360.0,
         30.0f32..70.0,
         prop_oneof![6u32..20, Just(64), Just(65)],
         prop_oneof![6u32..16, Just(2)],
     )
+}
+
+/// The camera of one [`camera_strategy`] value, looking at the origin.
+pub fn orbit_camera((dist, elev, azim, fov_deg, w, h): (f32, f32, f32, f32, u32, u32)) -> Camera {
+    let orbit = nerf_asset_core::OrbitParams {
+        dist,
+        elev,
+        azim,
+        lookat: [0.0; 3],
+        fov_deg,
+    };
+    Camera::orbit(&orbit, w, h)
 }
 
 #[test]
@@ -574,26 +590,13 @@ fn renders_agree_on_random_assets_cameras_and_options() {
             &(
                 spec_with_bias(0.5f32..4.0),
                 conventions_strategy(),
-                camera_strategy(),
+                camera_strategy(1.6..3.5),
                 opts,
                 wave,
             ),
-            |(
-                spec,
-                conv,
-                (dist, elev, azim, fov, w, h),
-                (spp, ds, os, depth, exposure, temp),
-                (tile, budget, cap),
-            )| {
+            |(spec, conv, camera, (spp, ds, os, depth, exposure, temp), (tile, budget, cap))| {
                 let asset = assets::build(&spec);
-                let orbit = nerf_asset_core::OrbitParams {
-                    dist,
-                    elev,
-                    azim,
-                    lookat: [0.0; 3],
-                    fov_deg: fov,
-                };
-                let cam = Camera::orbit(&orbit, w, h);
+                let cam = orbit_camera(camera);
                 let mut o = RenderOptions::from_asset(&asset);
                 o.spp = spp;
                 o.distance_skip = ds;

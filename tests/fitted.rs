@@ -7,15 +7,17 @@
 
 use std::path::PathBuf;
 
-use nerf_asset_core::{Backend, Camera, Conventions, Model, OrbitParams, RenderOptions};
+use nerf_asset_core::{Backend, Camera, Conventions, Model, RenderOptions};
 use nerf_asset_cpu::Cpu;
 use nerf_asset_format::Document;
 use nerf_asset_tests::assets;
 use nerf_asset_tests::gpu::wgpu_for;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence, TestRunner};
+use proptest::test_runner::TestRunner;
 
-use crate::differential::{render_agrees, stages_agree_on, RenderCase, MIN_CONTENT};
+use crate::differential::{
+    camera_strategy, cases, orbit_camera, render_agrees, stages_agree_on, RenderCase, MIN_CONTENT,
+};
 
 /// Random render cases (each a few frames of at most 65 x 16 pixels on lavapipe).
 const RENDER_CASES: u32 = 12;
@@ -93,22 +95,16 @@ fn fitted_fixture_renders_agree_on_random_cameras_and_options() {
     let cpu = Cpu::new();
     let asset = fitted_asset();
     let conv = Conventions::default();
-    let mut runner = TestRunner::new(Config {
-        cases: RENDER_CASES,
-        failure_persistence: Some(Box::new(FileFailurePersistence::Direct(concat!(
+    let mut runner = TestRunner::new(cases(
+        "fitted::render",
+        RENDER_CASES,
+        concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/proptest-regressions/fitted-render.txt"
-        )))),
-        ..Config::default()
-    });
-    let camera = (
-        2.0f32..5.0,
-        -80.0f32..80.0,
-        0.0f32..360.0,
-        30.0f32..60.0,
-        prop_oneof![6u32..20, Just(64), Just(65)],
-        prop_oneof![6u32..16, Just(2)],
-    );
+        ),
+    ));
+    // Farther than the random assets' cameras: the fitted sphere fills its box.
+    let camera = camera_strategy(2.0..5.0);
     let opts = (
         prop_oneof![Just(1u32), Just(4)],
         any::<bool>(),
@@ -116,36 +112,26 @@ fn fitted_fixture_renders_agree_on_random_cameras_and_options() {
         any::<bool>(),
     );
     runner
-        .run(
-            &(camera, opts),
-            |((dist, elev, azim, fov, w, h), (spp, ds, os, depth))| {
-                let orbit = OrbitParams {
-                    dist,
-                    elev,
-                    azim,
-                    lookat: [0.0; 3],
-                    fov_deg: fov,
-                };
-                let cam = Camera::orbit(&orbit, w, h);
-                let mut o = RenderOptions::from_asset(&asset);
-                o.spp = spp;
-                o.distance_skip = ds;
-                o.occupancy_skip = os;
-                o.depth = depth;
-                render_agrees(
-                    &cpu,
-                    &gpu,
-                    &RenderCase {
-                        asset: &asset,
-                        conv: &conv,
-                        cam: &cam,
-                        o: &o,
-                        name: "fitted-render",
-                        min_content: MIN_CONTENT,
-                        reject_empty: true,
-                    },
-                )
-            },
-        )
+        .run(&(camera, opts), |(camera, (spp, ds, os, depth))| {
+            let cam = orbit_camera(camera);
+            let mut o = RenderOptions::from_asset(&asset);
+            o.spp = spp;
+            o.distance_skip = ds;
+            o.occupancy_skip = os;
+            o.depth = depth;
+            render_agrees(
+                &cpu,
+                &gpu,
+                &RenderCase {
+                    asset: &asset,
+                    conv: &conv,
+                    cam: &cam,
+                    o: &o,
+                    name: "fitted-render",
+                    min_content: MIN_CONTENT,
+                    reject_empty: true,
+                },
+            )
+        })
         .unwrap_or_else(|e| panic!("{e}"));
 }

@@ -36,8 +36,8 @@ pub(crate) struct Batch {
     /// One direction encoding (`6 * viewdir_pos_freq` values).
     pub dir_scratch: Vec<f32>,
     /// Corner indices and weights of the level being encoded, corner-major
-    /// (`idx[b][lane]`), so the first pass of [`encode_levels_generic`] fills them in loops
-    /// over lanes that vectorize.
+    /// (`idx[b][lane]`), so [`corners_of_lanes`] fills them in loops over lanes that
+    /// vectorize.
     idx: Box<[[u32; LANES]; 8]>,
     wts: Box<[[f32; LANES]; 8]>,
 }
