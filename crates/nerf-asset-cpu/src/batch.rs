@@ -15,7 +15,7 @@ use nerf_asset_core::DenseLayer;
 use crate::prepared::{CpuModel, Level};
 
 /// Samples per batch.
-pub(crate) const LANES: usize = 64;
+pub const LANES: usize = 64;
 
 /// Per-thread scratch for one batch; sized once from the model, reused for every batch.
 pub(crate) struct Batch {
@@ -213,7 +213,7 @@ pub(crate) fn level_indices_generic<const FMA: bool>(
 /// [`corner_indices`], written as loops over lanes that vectorize (tested through
 /// `Backend::hash_indices` and the encode stage against the reference).
 #[inline(always)]
-fn corners_of_lanes<const FMA: bool>(
+pub(crate) fn corners_of_lanes<const FMA: bool>(
     mode: GridMode,
     lv: Level,
     table_size: u32,

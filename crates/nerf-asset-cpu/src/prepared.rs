@@ -5,6 +5,7 @@
 use std::sync::OnceLock;
 
 use half::f16;
+use nerf_asset_core::conventions::GridMode;
 use nerf_asset_core::grid::GridGeometry;
 use nerf_asset_core::reference::level_is_dense;
 use nerf_asset_core::{Model, SkipBlocks};
@@ -23,6 +24,27 @@ pub(crate) struct Level {
     /// The rows this level can touch exceed [`PREFETCH_ABOVE`] bytes: worth prefetching
     /// (a smaller level stays in L1 / L2, where the prefetch loop is pure overhead).
     pub prefetch: bool,
+}
+
+impl Level {
+    /// The constants of a level of resolution `res` in a table of `table_size` rows of
+    /// `row_bytes` each.
+    pub(crate) fn new(mode: GridMode, res: u32, table_size: u32, row_bytes: u64) -> Level {
+        let dense = level_is_dense(mode, res, table_size);
+        let (r, t) = (res as u64, table_size as u64);
+        // A dense level reads rows 0..=R + R^2 + R^3 (wrapped into the table).
+        let rows = if dense {
+            (r + r * r + r * r * r + 1).min(t)
+        } else {
+            t
+        };
+        Level {
+            res,
+            dense,
+            wraps_once: dense && r + r * r + r * r * r < 2 * t,
+            prefetch: rows.saturating_mul(row_bytes) > PREFETCH_ABOVE,
+        }
+    }
 }
 
 /// Level footprint above which the encoder prefetches its corner rows: half a Zen 2 core's
@@ -53,21 +75,13 @@ impl CpuModel {
             .res
             .iter()
             .map(|&res| {
-                let dense = level_is_dense(core.conventions.grid_mode, res, core.table_size as u32);
-                let (r, t) = (res as u64, core.table_size as u64);
-                // A dense level reads rows 0..=R + R^2 + R^3 (wrapped into the table).
-                let rows = if dense {
-                    (r + r * r + r * r * r + 1).min(t)
-                } else {
-                    t
-                };
                 let row_bytes = (core.features * std::mem::size_of::<f16>()) as u64;
-                Level {
+                Level::new(
+                    core.conventions.grid_mode,
                     res,
-                    dense,
-                    wraps_once: dense && r + r * r + r * r * r < 2 * t,
-                    prefetch: rows * row_bytes > PREFETCH_ABOVE,
-                }
+                    core.table_size as u32,
+                    row_bytes,
+                )
             })
             .collect();
         let max_width = core

@@ -226,8 +226,13 @@ macro_rules! dispatch {
     };
 }
 
-use crate::batch::{encode_generic, level_indices_generic, spatial_generic, vdep_generic, Batch};
-use crate::prepared::CpuModel;
+use crate::batch::{
+    corners_of_lanes, encode_generic, level_indices_generic, spatial_generic, vdep_generic, Batch,
+    LANES,
+};
+use crate::prepared::{CpuModel, Level};
+use glam::Vec3;
+use nerf_asset_core::conventions::GridMode;
 
 dispatch!(
     /// Hash-grid encoding of lanes `0..batch.n` (`batch.u` -> `batch.enc`).
@@ -236,6 +241,11 @@ dispatch!(
 dispatch!(
     /// The encoder's corner indices at one level (`batch.u` -> `out`).
     level_indices => level_indices_generic(m: &CpuModel, batch: &mut Batch, l: usize, out: &mut [[u32; 8]])
+);
+dispatch!(
+    /// Corner indices and weights of up to `LANES` positions at one level (the public
+    /// [`crate::corners`] kernel).
+    corners => corners_of_lanes(mode: GridMode, lv: Level, t: u32, u: &[Vec3], idx: &mut [[u32; LANES]; 8], wts: &mut [[f32; LANES]; 8])
 );
 dispatch!(
     /// Spatial MLP (`batch.enc` -> `batch.s`).
