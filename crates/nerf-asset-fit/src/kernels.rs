@@ -19,6 +19,8 @@ use rayon::prelude::*;
 
 use nerf_asset_core::reference::sigmoid;
 
+use nerf_asset::corners::{prefetch, CornerLanes, LANES};
+
 use crate::net::{encode_dir, Dense, Network, MAX_WIDTH};
 
 mod per_sample;
@@ -192,12 +194,56 @@ pub struct CpuKernels {
     /// padding to [`TableState::stride`], so a row's gradient and both moments share one cache
     /// line (for `F <= 4`): the scatter and the lazy Adam miss once per row, not three times.
     table_state: TableState,
-    /// Per row: the step (from 1) whose batch last touched it, to list each row once.
-    stamp: Vec<u32>,
     /// Per level: the rows (relative to the level) the current batch touched.
-    touched: Vec<Vec<u32>>,
+    touched: Vec<RowSet>,
     d_enc: Vec<f32>,
     step: u32,
+}
+
+/// A set of rows of one level as a bitmap (64 KiB for 2^19 rows: it stays in L2, where a
+/// list of rows needed a per-row stamp array and a sort before the in-order Adam walk).
+#[derive(Debug, Clone)]
+struct RowSet {
+    words: Vec<u64>,
+}
+
+impl RowSet {
+    fn new(rows: usize) -> RowSet {
+        RowSet {
+            words: vec![0; rows.div_ceil(64)],
+        }
+    }
+
+    #[inline(always)]
+    fn mark(&mut self, row: usize) {
+        self.words[row / 64] |= 1 << (row % 64);
+    }
+
+    fn len(&self) -> usize {
+        self.words.iter().map(|w| w.count_ones() as usize).sum()
+    }
+
+    /// Calls `visit` with the rows in ascending order, up to [`LANES`] at a time (so it can
+    /// prefetch a batch's lines before it works on them), and empties the set.
+    fn drain(&mut self, mut visit: impl FnMut(&[usize])) {
+        let mut batch = [0usize; LANES];
+        let mut n = 0;
+        for (i, word) in self.words.iter_mut().enumerate() {
+            let mut bits = std::mem::take(word);
+            while bits != 0 {
+                batch[n] = i * 64 + bits.trailing_zeros() as usize;
+                n += 1;
+                if n == LANES {
+                    visit(&batch);
+                    n = 0;
+                }
+                bits &= bits - 1;
+            }
+        }
+        if n > 0 {
+            visit(&batch[..n]);
+        }
+    }
 }
 
 /// One 64-byte cache line of optimizer state.
@@ -272,8 +318,7 @@ impl CpuKernels {
             mlp_m: vec![0.0; p],
             mlp_v: vec![0.0; p],
             table_state: TableState::new(rows, net.shape.features),
-            stamp: vec![0; rows],
-            touched: vec![Vec::new(); net.shape.levels],
+            touched: vec![RowSet::new(net.shape.table_size); net.shape.levels],
             d_enc: Vec::new(),
             step: 0,
         }
@@ -292,38 +337,51 @@ impl CpuKernels {
     }
 
     /// The encoding's scatter-add of `self.d_enc` (one row per point) into the table
-    /// gradient, one level per task, each in sample order; lists the touched rows.
+    /// gradient, one level per task, each in sample order; marks the touched rows. Corners
+    /// come [`LANES`] points at a time from the CPU encoder's kernel, and a batch's state rows
+    /// are prefetched before its adds (the same adds in the same order as one point at a time).
     pub(crate) fn scatter(&mut self, net: &Network, points: &[Vec3]) {
         self.step += 1;
-        let step = self.step;
         let t = net.shape.table_size;
         let f = net.shape.features;
         let e_len = net.shape.encoded_len();
         let stride = self.table_state.stride;
         let d_enc = &self.d_enc;
+        let units: Vec<Vec3> = points.iter().map(|&p| net.unit(p)).collect();
         self.table_state
             .floats_mut()
             .par_chunks_mut(t * stride)
-            .zip(self.stamp.par_chunks_mut(t))
             .zip(self.touched.par_iter_mut())
             .enumerate()
-            .for_each(|(l, ((state, stamp), touched))| {
-                let base = (l * t) as u32;
-                for (i, &p) in points.iter().enumerate() {
-                    let g = &d_enc[i * e_len + l * f..i * e_len + (l + 1) * f];
-                    if g.iter().all(|&x| x == 0.0) {
-                        continue;
-                    }
-                    let (rows, ws) = net.corners(net.unit(p), l);
-                    for b in 0..8 {
-                        let r = (rows[b] - base) as usize;
-                        if stamp[r] != step {
-                            stamp[r] = step;
-                            touched.push(r as u32);
+            .for_each(|(l, (state, touched))| {
+                let level = net.grid_level(l);
+                let mut lanes = CornerLanes::new();
+                let grad = |i: usize| &d_enc[i * e_len + l * f..i * e_len + (l + 1) * f];
+                for (block, us) in units.chunks(LANES).enumerate() {
+                    lanes.compute(&level, us);
+                    let first = block * LANES;
+                    if level.worth_prefetching() {
+                        for s in 0..us.len() {
+                            if grad(first + s).iter().any(|&x| x != 0.0) {
+                                for b in 0..8 {
+                                    prefetch(state, lanes.row(s, b) as usize * stride);
+                                }
+                            }
                         }
-                        let gr = &mut state[r * stride..r * stride + f];
-                        for k in 0..f {
-                            gr[k] += ws[b] * g[k];
+                    }
+                    for s in 0..us.len() {
+                        let g = grad(first + s);
+                        if g.iter().all(|&x| x == 0.0) {
+                            continue;
+                        }
+                        for b in 0..8 {
+                            let r = lanes.row(s, b) as usize;
+                            let w = lanes.weight(s, b);
+                            touched.mark(r);
+                            let gr = &mut state[r * stride..r * stride + f];
+                            for k in 0..f {
+                                gr[k] += w * g[k];
+                            }
                         }
                     }
                 }
@@ -332,7 +390,7 @@ impl CpuKernels {
 
     /// Rows touched by the last batch, in total.
     pub fn touched_rows(&self) -> usize {
-        self.touched.iter().map(Vec::len).sum()
+        self.touched.iter().map(RowSet::len).sum()
     }
 }
 
@@ -711,8 +769,9 @@ impl TrainKernels for CpuKernels {
             }
         }
         // Lazy Adam over the rows the batch touched, one level per task, in row order (the
-        // rows' updates are independent, so the order changes no bits; ascending addresses
-        // let the prefetcher help).
+        // rows' updates are independent, so the order changes no bits), each batch of rows
+        // prefetched before its updates: they miss the cache otherwise (the table and its
+        // state are 320 MiB at the default sizes).
         let tsz = net.shape.table_size;
         let f = net.shape.features;
         let stride = self.table_state.stride;
@@ -721,19 +780,22 @@ impl TrainKernels for CpuKernels {
             .zip(self.table_state.floats_mut().par_chunks_mut(tsz * stride))
             .zip(self.touched.par_iter_mut())
             .for_each(|((p, state), touched)| {
-                touched.sort_unstable();
-                for &r in touched.iter() {
-                    let r = r as usize;
-                    let p = &mut p[r * f..(r + 1) * f];
-                    let st = &mut state[r * stride..r * stride + 3 * f];
-                    let (g, mv) = st.split_at_mut(f);
-                    let (m, v) = mv.split_at_mut(f);
-                    for k in 0..f {
-                        update(&mut p[k], g[k], &mut m[k], &mut v[k], lr);
-                        g[k] = 0.0;
+                touched.drain(|rows| {
+                    for &r in rows {
+                        prefetch(p, r * f);
+                        prefetch(state, r * stride);
                     }
-                }
-                touched.clear();
+                    for &r in rows {
+                        let p = &mut p[r * f..(r + 1) * f];
+                        let st = &mut state[r * stride..r * stride + 3 * f];
+                        let (g, mv) = st.split_at_mut(f);
+                        let (m, v) = mv.split_at_mut(f);
+                        for k in 0..f {
+                            update(&mut p[k], g[k], &mut m[k], &mut v[k], lr);
+                            g[k] = 0.0;
+                        }
+                    }
+                });
             });
     }
 }

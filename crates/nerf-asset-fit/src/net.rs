@@ -11,6 +11,7 @@ use glam::Vec3;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+use nerf_asset::corners::{prefetch, CornerLanes, GridLevel, LANES};
 use nerf_asset_core::reference::{level_coords, warp, HASH_PRIMES};
 use nerf_asset_core::{GridMode, Warp};
 
@@ -344,24 +345,53 @@ impl Network {
 impl Network {
     /// The encodings of many points (`out[i * levels * F ..]`, as [`Network::encode`] writes
     /// each), level by level: a level's rows are one slice of the table, so its gathers stay
-    /// within fewer pages (TLB entries) and cache lines than a point's 8 levels would.
+    /// within fewer pages (TLB entries) and cache lines than a point's 8 levels would. Each
+    /// level takes the points [`LANES`] at a time through the CPU encoder's corner kernel,
+    /// prefetching a batch's rows before blending them (the same sums, in the same order, as
+    /// [`Network::encode`]).
     pub fn encode_many(&self, points: &[Vec3], out: &mut [f32]) {
         let f = self.shape.features;
+        let t = self.shape.table_size;
         let e_len = self.shape.encoded_len();
         let units: Vec<Vec3> = points.iter().map(|&p| self.unit(p)).collect();
+        let mut lanes = CornerLanes::new();
         for l in 0..self.shape.levels {
-            for (i, &u) in units.iter().enumerate() {
-                let (rows, ws) = self.corners(u, l);
-                let e = &mut out[i * e_len + l * f..i * e_len + (l + 1) * f];
-                e.iter_mut().for_each(|x| *x = 0.0);
-                for b in 0..8 {
-                    let row = &self.table[rows[b] as usize * f..(rows[b] as usize + 1) * f];
-                    for k in 0..f {
-                        e[k] += ws[b] * row[k];
+            let level = self.grid_level(l);
+            let table = &self.table[l * t * f..(l + 1) * t * f];
+            for (block, us) in units.chunks(LANES).enumerate() {
+                lanes.compute(&level, us);
+                if level.worth_prefetching() {
+                    for s in 0..us.len() {
+                        for b in 0..8 {
+                            prefetch(table, lanes.row(s, b) as usize * f);
+                        }
+                    }
+                }
+                for s in 0..us.len() {
+                    let i = block * LANES + s;
+                    let e = &mut out[i * e_len + l * f..i * e_len + (l + 1) * f];
+                    e.iter_mut().for_each(|x| *x = 0.0);
+                    for b in 0..8 {
+                        let r = lanes.row(s, b) as usize;
+                        let w = lanes.weight(s, b);
+                        let row = &table[r * f..(r + 1) * f];
+                        for k in 0..f {
+                            e[k] += w * row[k];
+                        }
                     }
                 }
             }
         }
+    }
+
+    /// Level `l` for the CPU encoder's corner kernel (the trainer's grid mode, f32 rows).
+    pub fn grid_level(&self, l: usize) -> GridLevel {
+        GridLevel::new(
+            GridMode::UniformHash,
+            self.shape.res[l],
+            self.shape.table_size as u32,
+            (self.shape.features * std::mem::size_of::<f32>()) as u64,
+        )
     }
 }
 
