@@ -280,17 +280,14 @@ pub fn generate_batch<O: SurfaceOracle + ?Sized>(
                     frame.bbox_min + ext * Vec3::new(rng.gen(), rng.gen(), rng.gen())
                 };
                 let d = unit_dir(&mut rng);
-                let sd = oracle.signed_distance(p);
-                let near = sd.abs() < 3.0 * frame.shell;
+                let (sd, colour) = oracle.distance_and_colour(p, d, 3.0 * frame.shell);
                 b.points.push(p);
                 b.dirs.push(d);
                 b.density.push(frame.density_target(sd));
-                b.colour.push(if near {
-                    oracle.colour(p, d).clamp(Vec3::ZERO, Vec3::ONE).to_array()
-                } else {
-                    [0.0; 3]
-                });
-                b.colour_weight.push(if near { 1.0 } else { 0.0 });
+                b.colour
+                    .push(colour.map_or([0.0; 3], |c| c.clamp(Vec3::ZERO, Vec3::ONE).to_array()));
+                b.colour_weight
+                    .push(if colour.is_some() { 1.0 } else { 0.0 });
             }
             b
         })

@@ -278,20 +278,27 @@ impl MeshOracle {
         if p.cmplt(lo).any() || p.cmpgt(hi).any() {
             return false;
         }
-        PARITY_DIRS
-            .iter()
-            .filter(|&&d| self.crossings(p, d) % 2 == 1)
-            .count()
-            >= 2
+        let odd = |d: Vec3| self.crossings(p, d) % 2 == 1;
+        // At least two of three: when the first two agree, the third cannot change the vote.
+        let (a, b) = (odd(PARITY_DIRS[0]), odd(PARITY_DIRS[1]));
+        if a == b {
+            a
+        } else {
+            odd(PARITY_DIRS[2])
+        }
     }
 
     /// Distance to the surface, negative inside.
     pub fn signed_distance(&self, p: Vec3) -> f32 {
-        let d = self.closest(p).distance;
+        self.signed(p, self.closest(p).distance)
+    }
+
+    /// `distance` negated when `p` is inside.
+    fn signed(&self, p: Vec3, distance: f32) -> f32 {
         if self.inside(p) {
-            -d
+            -distance
         } else {
-            d
+            distance
         }
     }
 
@@ -417,6 +424,19 @@ impl crate::oracle::SurfaceOracle for MeshOracle {
 
     fn colour(&self, p: Vec3, view_dir: Vec3) -> Vec3 {
         MeshOracle::colour(self, p, view_dir)
+    }
+
+    /// One closest-point query for both answers (the trait's default asks it twice).
+    fn distance_and_colour(
+        &self,
+        p: Vec3,
+        view_dir: Vec3,
+        colour_within: f32,
+    ) -> (f32, Option<Vec3>) {
+        let c = self.closest(p);
+        let sd = self.signed(p, c.distance);
+        let colour = (sd.abs() < colour_within).then(|| self.shade(c.tri, c.bary, view_dir));
+        (sd, colour)
     }
 
     fn sample_surface(&self, rng: &mut ChaCha8Rng) -> Vec3 {

@@ -21,4 +21,18 @@ pub trait SurfaceOracle: Sync {
     fn colour(&self, p: Vec3, view_dir: Vec3) -> Vec3;
     /// An area-weighted random point on the surface.
     fn sample_surface(&self, rng: &mut ChaCha8Rng) -> Vec3;
+    /// `signed_distance(p)` and, when its magnitude is below `colour_within`,
+    /// `colour(p, view_dir)`: what the distillation asks of each sample, in one call so an
+    /// oracle can find the nearest surface point once for both (the same values as the two
+    /// calls).
+    fn distance_and_colour(
+        &self,
+        p: Vec3,
+        view_dir: Vec3,
+        colour_within: f32,
+    ) -> (f32, Option<Vec3>) {
+        let sd = self.signed_distance(p);
+        let colour = (sd.abs() < colour_within).then(|| self.colour(p, view_dir));
+        (sd, colour)
+    }
 }

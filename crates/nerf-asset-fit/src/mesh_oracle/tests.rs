@@ -194,3 +194,36 @@ fn answers_through_the_surface_oracle_seam() {
     assert!(s.signed_distance(p).abs() < 1e-5);
     assert_eq!(s.colour(p, Vec3::X), o.colour(p, Vec3::X));
 }
+
+#[test]
+fn distance_and_colour_is_the_two_queries_in_one() {
+    use crate::oracle::SurfaceOracle;
+    for appearance in [Appearance::Unlit, Appearance::Lit] {
+        let o = oracle(appearance);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (mut coloured, mut plain) = (0, 0);
+        for _ in 0..400 {
+            let p = Vec3::new(
+                rng.gen_range(-1.2..1.2),
+                rng.gen_range(-1.2..1.2),
+                rng.gen_range(-1.2..1.2),
+            );
+            let d = Vec3::new(rng.gen_range(-1.0..1.0), 0.3, rng.gen_range(-1.0..1.0)).normalize();
+            let (sd, colour) = o.distance_and_colour(p, d, 0.1);
+            let want = o.signed_distance(p);
+            assert_eq!(sd.to_bits(), want.to_bits(), "{p}");
+            match colour {
+                Some(c) => {
+                    assert!(want.abs() < 0.1);
+                    assert_eq!(c, o.colour(p, d), "{p}");
+                    coloured += 1;
+                }
+                None => {
+                    assert!(want.abs() >= 0.1);
+                    plain += 1;
+                }
+            }
+        }
+        assert!(coloured > 20 && plain > 20, "{coloured} {plain}");
+    }
+}
