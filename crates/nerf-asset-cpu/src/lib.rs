@@ -13,11 +13,12 @@
 //! takes 8 rays a step in SIMD lanes (`render::lanes`), bit-identical to the one-ray march
 //! that `RenderOptions::block_skip = false` keeps as its reference.
 //! `NERF_ASSET_CPU_NO_SIMD=1` forces the generic path. [`corners`] makes the encoder's corner
-//! kernel public: the trainer gathers and scatters with it.
+//! kernel public (the trainer gathers and scatters with it), [`avx2`] the dispatch.
 
 // Channel and lane loops index several arrays at once, mirroring SEMANTICS.md's formulas.
 #![allow(clippy::needless_range_loop)]
 
+pub mod avx2;
 mod batch;
 pub mod corners;
 mod huge;

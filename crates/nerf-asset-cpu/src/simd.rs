@@ -174,7 +174,7 @@ pub(crate) fn layer64_fma<const FMA: bool>(
 /// `#[inline(always)]` code it calls) is compiled into `with_avx2`'s AVX2 function. A closure
 /// would not do: LLVM may decline to inline its `call_once` (it did once the march grew), and
 /// the code then runs without AVX2 where it was written for it.
-pub(crate) trait Avx2Work {
+pub trait Avx2Work {
     type Output;
     fn run(self) -> Self::Output;
 }

@@ -9,6 +9,10 @@
 //! feature): it would keep the table, the Adam moments and the gradient table on the device
 //! and read back only [`StepStats`] and, at export, the parameters.
 //!
+//! The chunks run compiled for AVX2 where the CPU has it ([`nerf_asset::avx2`], the CPU
+//! backend's dispatch): the loops are elementwise or in-order sums and nothing is fused, so the
+//! results are the same bits as the generic build's.
+//!
 //! Determinism: samples are processed in fixed chunks of [`CHUNK`]; MLP gradients are summed
 //! per chunk and the chunk sums added in chunk order; the table scatter runs one level per task,
 //! each in sample order. The result therefore depends on the seed alone, not on the thread
@@ -19,6 +23,7 @@ use rayon::prelude::*;
 
 use nerf_asset_core::reference::sigmoid;
 
+use nerf_asset::avx2::{self, Avx2Work};
 use nerf_asset::corners::{prefetch, CornerLanes, LANES};
 
 use crate::net::{encode_dir, Dense, Network, MAX_WIDTH};
@@ -395,7 +400,7 @@ impl CpuKernels {
 }
 
 /// `y = act(x W + b)`, accumulated from the bias in input order (SEMANTICS.md section 5).
-#[inline]
+#[inline(always)]
 fn layer_fwd(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
     // Widths known at compile time keep the accumulators in registers.
     macro_rules! fixed {
@@ -423,6 +428,7 @@ fn fwd_fixed<const N: usize>(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
     y[..N].copy_from_slice(&acc);
 }
 
+#[inline(always)]
 fn fwd_any(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
     let y = &mut y[..l.n_out];
     y.copy_from_slice(&l.b);
@@ -439,7 +445,7 @@ fn fwd_any(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
 
 /// Backward of `y = x W + b` given `dy`: accumulates the layer's gradient `g` (weights then
 /// bias), writes `dx[..n]` for the first `n` inputs (`n = dx.len()`).
-#[inline]
+#[inline(always)]
 fn layer_bwd(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx: &mut [f32]) {
     macro_rules! fixed {
         ($($n:literal)*) => {
@@ -475,6 +481,7 @@ fn bwd_fixed<const N: usize>(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx
     }
 }
 
+#[inline(always)]
 fn bwd_any(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx: &mut [f32]) {
     let dy = &dy[..l.n_out];
     let (gw, gb) = g.split_at_mut(l.n_in * l.n_out);
@@ -518,6 +525,7 @@ impl Scratch {
 /// Raw spatial output `s` and (when `dir` is given and the vdep MLP is live) raw vdep
 /// output `v` of one point from its encoding in `sc.spatial[0]` (written by
 /// [`Network::encode_many`]); the scratch keeps every layer's input for the backward.
+#[inline(always)]
 fn forward_mlps(net: &Network, dir: Option<Vec3>, sc: &mut Scratch) {
     let n = net.spatial.len();
     for (k, l) in net.spatial.iter().enumerate() {
@@ -588,6 +596,7 @@ fn vdep_logits(net: &Network, sc: &Scratch) -> [f32; 3] {
 /// Forward, loss and backward of one chunk: returns its MLP gradient sum and stats, writes
 /// the encoding's gradient `d_enc`.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn chunk_fwd_bwd(
     net: &Network,
     batch: &Batch,
@@ -687,6 +696,37 @@ fn chunk_fwd_bwd(
     (g, stats)
 }
 
+/// [`chunk_fwd_bwd`]'s arguments, so it runs compiled for AVX2 where the CPU has it (the same
+/// bits: the layer loops are elementwise or in-order sums, and nothing is fused).
+struct ChunkFwdBwd<'a> {
+    net: &'a Network,
+    batch: &'a Batch,
+    range: std::ops::Range<usize>,
+    weights: &'a LossWeights,
+    inv_n: f32,
+    offsets: &'a [usize],
+    n_params: usize,
+    d_enc: &'a mut [f32],
+}
+
+impl Avx2Work for ChunkFwdBwd<'_> {
+    type Output = (Vec<f32>, StepStats);
+
+    #[inline(always)]
+    fn run(self) -> Self::Output {
+        chunk_fwd_bwd(
+            self.net,
+            self.batch,
+            self.range,
+            self.weights,
+            self.inv_n,
+            self.offsets,
+            self.n_params,
+            self.d_enc,
+        )
+    }
+}
+
 impl TrainKernels for CpuKernels {
     fn backward_samples(
         &mut self,
@@ -715,8 +755,16 @@ impl TrainKernels for CpuKernels {
             .par_chunks_mut(CHUNK * e_len)
             .enumerate()
             .map(|(c, de)| {
-                let range = c * CHUNK..((c + 1) * CHUNK).min(n);
-                chunk_fwd_bwd(net, batch, range, weights, inv_n, &offsets, n_params, de)
+                avx2::run(ChunkFwdBwd {
+                    net,
+                    batch,
+                    range: c * CHUNK..((c + 1) * CHUNK).min(n),
+                    weights,
+                    inv_n,
+                    offsets: &offsets,
+                    n_params,
+                    d_enc: de,
+                })
             })
             .collect();
         let mut stats = StepStats {

@@ -95,9 +95,10 @@ mod shared;
 use std::path::PathBuf;
 
 pub use nerf_asset_core as core;
-/// The CPU encoder's corner kernel (indices, weights, prefetch), for the trainer's gather and
-/// scatter: one implementation of SEMANTICS.md section 4 for rendering and training.
-pub use nerf_asset_cpu::corners;
+/// The CPU encoder's corner kernel (indices, weights, prefetch) and its AVX2 dispatch, for the
+/// trainer's gather, scatter and MLP loops: one implementation of SEMANTICS.md section 4 for
+/// rendering and training.
+pub use nerf_asset_cpu::{avx2, corners};
 pub use nerf_asset_format as format;
 
 pub use any::{adapters, AdapterSummary, AnyBackend, AnyModel, BackendKind};

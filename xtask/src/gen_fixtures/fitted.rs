@@ -9,8 +9,8 @@
 //! left floaters all over the empty bbox.
 //!
 //! Deterministic: the seed is fixed, the trainer runs on its own pool of [`THREADS`] threads
-//! (its results depend on the thread count, not on the machine: it has no run-time SIMD
-//! dispatch), and the grids are baked on the CPU backend's generic path with one thread, as
+//! (its results depend on the thread count, not on the machine: its AVX2 and generic paths
+//! give the same bits), and the grids are baked on the CPU backend's generic path with one thread, as
 //! the analytic fixtures are. Verified: the same bytes with 1 or 2 rayon threads, pinned to
 //! one core, and with the CPU backend's SIMD off; what it still relies on is the toolchain and
 //! libm's `expf` / `logf` (CI runs on this machine's image).

@@ -9,6 +9,7 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use nerf_asset::avx2::{self, Avx2Work};
 use nerf_asset_core::reference::sigmoid;
 
 use super::{forward_mlps, layer_bwd, layer_offsets, vdep_logits, CpuKernels, Scratch, CHUNK};
@@ -23,6 +24,7 @@ pub struct SampleGrad {
     pub d_rgb: [f32; 3],
 }
 
+#[inline(always)]
 fn chunk_bwd(
     net: &Network,
     points: &[Vec3],
@@ -100,6 +102,35 @@ fn chunk_bwd(
     g
 }
 
+/// [`chunk_bwd`]'s arguments, so it runs compiled for AVX2 where the CPU has it (the same bits,
+/// as the forward-backward's chunks).
+struct ChunkBwd<'a> {
+    net: &'a Network,
+    points: &'a [Vec3],
+    dirs: &'a [Vec3],
+    grads: &'a [SampleGrad],
+    offsets: &'a [usize],
+    n_params: usize,
+    d_enc: &'a mut [f32],
+}
+
+impl Avx2Work for ChunkBwd<'_> {
+    type Output = Vec<f32>;
+
+    #[inline(always)]
+    fn run(self) -> Vec<f32> {
+        chunk_bwd(
+            self.net,
+            self.points,
+            self.dirs,
+            self.grads,
+            self.offsets,
+            self.n_params,
+            self.d_enc,
+        )
+    }
+}
+
 impl CpuKernels {
     /// Backward of the network from per-sample output gradients; accumulates the MLP and
     /// table gradients for the next `adam_step` (deterministic as `forward_backward`).
@@ -125,15 +156,15 @@ impl CpuKernels {
             .enumerate()
             .map(|(c, de)| {
                 let r = c * CHUNK..((c + 1) * CHUNK).min(n);
-                chunk_bwd(
+                avx2::run(ChunkBwd {
                     net,
-                    &points[r.clone()],
-                    &dirs[r.clone()],
-                    &grads[r],
-                    &offsets,
+                    points: &points[r.clone()],
+                    dirs: &dirs[r.clone()],
+                    grads: &grads[r],
+                    offsets: &offsets,
                     n_params,
-                    de,
-                )
+                    d_enc: de,
+                })
             })
             .collect();
         for g in parts {
