@@ -6,7 +6,9 @@ use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use nerf_asset_fit::kernels::{Batch, CpuKernels, DensityTarget, LossWeights, TrainKernels};
+use nerf_asset_fit::kernels::{
+    AdamConfig, Batch, CpuKernels, DensityTarget, LossWeights, TrainKernels,
+};
 use nerf_asset_fit::net::{NetShape, Network};
 
 /// A tiny network: 2 levels of 64 rows x 2 features, 4 -> hidden -> 8 spatial, 16 -> 8 -> 4
@@ -16,10 +18,14 @@ fn tiny(frozen: bool) -> Network {
 }
 
 fn tiny_with(frozen: bool, hidden: usize) -> Network {
+    tiny_shaped(frozen, hidden, 2)
+}
+
+fn tiny_shaped(frozen: bool, hidden: usize, features: usize) -> Network {
     let shape = NetShape {
         levels: 2,
         table_size: 64,
-        features: 2,
+        features,
         res: vec![3, 5],
         spatial_widths: vec![hidden, 8],
         vdep_widths: vec![8, 4],
@@ -228,6 +234,45 @@ fn lazy_adam_moves_only_touched_rows_and_frozen_vdep_stays() {
         k.table_grad().iter().all(|&g| g == 0.0),
         "gradients cleared"
     );
+}
+
+/// The lazy Adam's rows (a four-feature row is updated as one vector) are the textbook
+/// update of every element, to the bit, over several steps.
+#[test]
+fn lazy_adam_rows_are_the_textbook_update() {
+    for features in [2, 4] {
+        let mut net = tiny_shaped(false, 8, features);
+        let cfg = AdamConfig::default();
+        let n = net.table.len();
+        let (mut m, mut v) = (vec![0f32; n], vec![0f32; n]);
+        let mut expect = net.table.clone();
+        let mut k = CpuKernels::new(&net);
+        for t in 1..=3 {
+            let b = batch(40 + t);
+            k.forward_backward(&net, &b, &W);
+            let g = k.table_grad().to_vec();
+            let (bc1, bc2) = (
+                1.0 - cfg.beta1.powi(t as i32),
+                1.0 - cfg.beta2.powi(t as i32),
+            );
+            for r in 0..n / features {
+                let row = r * features..(r + 1) * features;
+                if g[row.clone()].iter().all(|&x| x == 0.0) {
+                    continue; // lazy: an untouched row keeps its moments
+                }
+                for i in row {
+                    m[i] = cfg.beta1 * m[i] + (1.0 - cfg.beta1) * g[i];
+                    v[i] = cfg.beta2 * v[i] + (1.0 - cfg.beta2) * g[i] * g[i];
+                    expect[i] -= 1e-2 * (m[i] / bc1) / ((v[i] / bc2).sqrt() + cfg.eps);
+                }
+            }
+            k.adam_step(&mut net, &cfg, 1e-2);
+            assert!(
+                net.table == expect,
+                "features {features}, step {t}: the table differs from the textbook Adam"
+            );
+        }
+    }
 }
 
 #[test]
