@@ -228,26 +228,32 @@ impl RowSet {
         self.words.iter().map(|w| w.count_ones() as usize).sum()
     }
 
-    /// Calls `visit` with the rows in ascending order, up to [`LANES`] at a time (so it can
-    /// prefetch a batch's lines before it works on them), and empties the set.
-    fn drain(&mut self, mut visit: impl FnMut(&[usize])) {
-        let mut batch = [0usize; LANES];
-        let mut n = 0;
+    /// Visits the rows in ascending order, up to [`LANES`] at a time, and empties the set:
+    /// `visit(ahead, rows)` works on `rows` after it has prefetched `ahead`, the batch after
+    /// them, so a batch's lines are a whole batch's work on their way (prefetched just before
+    /// their own use they still stalled the update). Every row comes once as `ahead` and then
+    /// once as `rows`.
+    fn drain(&mut self, mut visit: impl FnMut(&[usize], &[usize])) {
+        let mut batches = [[0usize; LANES]; 2];
+        let (mut cur, mut n, mut ready) = (0, 0, 0);
         for (i, word) in self.words.iter_mut().enumerate() {
             let mut bits = std::mem::take(word);
             while bits != 0 {
-                batch[n] = i * 64 + bits.trailing_zeros() as usize;
+                batches[cur][n] = i * 64 + bits.trailing_zeros() as usize;
                 n += 1;
                 if n == LANES {
-                    visit(&batch);
-                    n = 0;
+                    let [a, b] = &batches;
+                    let (ahead, rows) = if cur == 0 { (a, b) } else { (b, a) };
+                    visit(ahead, &rows[..ready]);
+                    (cur, n, ready) = (1 - cur, 0, LANES);
                 }
                 bits &= bits - 1;
             }
         }
-        if n > 0 {
-            visit(&batch[..n]);
-        }
+        let [a, b] = &batches;
+        let (ahead, rows) = if cur == 0 { (a, b) } else { (b, a) };
+        visit(&ahead[..n], &rows[..ready]);
+        visit(&[], &ahead[..n]);
     }
 }
 
@@ -818,8 +824,8 @@ impl TrainKernels for CpuKernels {
         }
         // Lazy Adam over the rows the batch touched, one level per task, in row order (the
         // rows' updates are independent, so the order changes no bits), each batch of rows
-        // prefetched before its updates: they miss the cache otherwise (the table and its
-        // state are 320 MiB at the default sizes).
+        // prefetched while the batch before it is updated: they miss the cache otherwise (the
+        // table and its state are 320 MiB at the default sizes).
         let tsz = net.shape.table_size;
         let f = net.shape.features;
         let stride = self.table_state.stride;
@@ -828,8 +834,8 @@ impl TrainKernels for CpuKernels {
             .zip(self.table_state.floats_mut().par_chunks_mut(tsz * stride))
             .zip(self.touched.par_iter_mut())
             .for_each(|((p, state), touched)| {
-                touched.drain(|rows| {
-                    for &r in rows {
+                touched.drain(|ahead, rows| {
+                    for &r in ahead {
                         prefetch(p, r * f);
                         prefetch(state, r * stride);
                     }

@@ -18,15 +18,21 @@ fn tiny(frozen: bool) -> Network {
 }
 
 fn tiny_with(frozen: bool, hidden: usize) -> Network {
-    tiny_shaped(frozen, hidden, 2)
+    tiny_shaped(frozen, hidden, 2, 64, 5)
 }
 
-fn tiny_shaped(frozen: bool, hidden: usize, features: usize) -> Network {
+fn tiny_shaped(
+    frozen: bool,
+    hidden: usize,
+    features: usize,
+    table_size: usize,
+    fine_res: u32,
+) -> Network {
     let shape = NetShape {
         levels: 2,
-        table_size: 64,
+        table_size,
         features,
-        res: vec![3, 5],
+        res: vec![3, fine_res],
         spatial_widths: vec![hidden, 8],
         vdep_widths: vec![8, 4],
         viewdir_pos_freq: 2,
@@ -237,18 +243,19 @@ fn lazy_adam_moves_only_touched_rows_and_frozen_vdep_stays() {
 }
 
 /// The lazy Adam's rows (a four-feature row is updated as one vector) are the textbook
-/// update of every element, to the bit, over several steps.
+/// update of every element, to the bit, over several steps; the hashed 4096-row level has
+/// hundreds of touched rows, several of the update's prefetch batches.
 #[test]
 fn lazy_adam_rows_are_the_textbook_update() {
-    for features in [2, 4] {
-        let mut net = tiny_shaped(false, 8, features);
+    for (features, table_size, fine_res) in [(2, 64, 5), (4, 64, 5), (4, 4096, 33)] {
+        let mut net = tiny_shaped(false, 8, features, table_size, fine_res);
         let cfg = AdamConfig::default();
         let n = net.table.len();
         let (mut m, mut v) = (vec![0f32; n], vec![0f32; n]);
         let mut expect = net.table.clone();
         let mut k = CpuKernels::new(&net);
         for t in 1..=3 {
-            let b = batch(40 + t);
+            let b = batch(100 + t);
             k.forward_backward(&net, &b, &W);
             let g = k.table_grad().to_vec();
             let (bc1, bc2) = (
@@ -269,7 +276,8 @@ fn lazy_adam_rows_are_the_textbook_update() {
             k.adam_step(&mut net, &cfg, 1e-2);
             assert!(
                 net.table == expect,
-                "features {features}, step {t}: the table differs from the textbook Adam"
+                "features {features}, table {table_size}, step {t}: the table differs from the \
+                 textbook Adam"
             );
         }
     }
