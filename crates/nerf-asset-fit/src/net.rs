@@ -12,7 +12,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use nerf_asset::corners::{prefetch, CornerLanes, GridLevel, LANES};
-use nerf_asset_core::reference::{level_coords, warp, HASH_PRIMES};
+use nerf_asset_core::reference::warp;
 use nerf_asset_core::{GridMode, Warp};
 
 use crate::error::FitError;
@@ -291,64 +291,15 @@ impl Network {
     pub fn unit(&self, p: Vec3) -> Vec3 {
         warp(Warp::Bound, p, self.warp_bound, Vec3::ZERO, Vec3::ONE)
     }
-
-    /// Rows (absolute, `level * T + row`) and trilinear weights of the 8 corners of `u` at
-    /// `level`: the hash and corner weights of SEMANTICS.md section 4 (`uniform_hash`), with
-    /// the per-axis hash terms and weights computed once (the same values as
-    /// `reference::hash_vertex` and `corner_weight`: tested).
-    #[inline]
-    pub fn corners(&self, u: Vec3, level: usize) -> ([u32; 8], [f32; 8]) {
-        let mask = self.shape.table_size as u32 - 1;
-        let (c, w) = level_coords(GridMode::UniformHash, u, self.shape.res[level]);
-        let base = level as u32 * self.shape.table_size as u32;
-        let hx = [c.x, c.x.wrapping_add(1)];
-        let hy = [
-            c.y.wrapping_mul(HASH_PRIMES[1]),
-            c.y.wrapping_add(1).wrapping_mul(HASH_PRIMES[1]),
-        ];
-        let hz = [
-            c.z.wrapping_mul(HASH_PRIMES[2]),
-            c.z.wrapping_add(1).wrapping_mul(HASH_PRIMES[2]),
-        ];
-        let wx = [1.0 - w.x, w.x];
-        let wy = [1.0 - w.y, w.y];
-        let wz = [1.0 - w.z, w.z];
-        let mut rows = [0u32; 8];
-        let mut ws = [0f32; 8];
-        for b in 0..8 {
-            let (i, j, k) = (b & 1, b >> 1 & 1, b >> 2 & 1);
-            rows[b] = base + ((hx[i] ^ hy[j] ^ hz[k]) & mask);
-            ws[b] = wx[i] * wy[j] * wz[k];
-        }
-        (rows, ws)
-    }
-
-    /// The encoding `e[l * F + f]` of `p` (SEMANTICS.md section 4) into `out`.
-    #[inline]
-    pub fn encode(&self, p: Vec3, out: &mut [f32]) {
-        let f = self.shape.features;
-        let u = self.unit(p);
-        for l in 0..self.shape.levels {
-            let (rows, ws) = self.corners(u, l);
-            let e = &mut out[l * f..(l + 1) * f];
-            e.iter_mut().for_each(|x| *x = 0.0);
-            for b in 0..8 {
-                let row = &self.table[rows[b] as usize * f..(rows[b] as usize + 1) * f];
-                for k in 0..f {
-                    e[k] += ws[b] * row[k];
-                }
-            }
-        }
-    }
 }
 
 impl Network {
-    /// The encodings of many points (`out[i * levels * F ..]`, as [`Network::encode`] writes
-    /// each), level by level: a level's rows are one slice of the table, so its gathers stay
+    /// The encodings of many points (point `i`'s `e[l * F + k]` at `out[i * levels * F + l * F
+    /// + k]`), level by level: a level's rows are one slice of the table, so its gathers stay
     /// within fewer pages (TLB entries) and cache lines than a point's 8 levels would. Each
     /// level takes the points [`LANES`] at a time through the CPU encoder's corner kernel,
-    /// prefetching a batch's rows before blending them (the same sums, in the same order, as
-    /// [`Network::encode`]).
+    /// prefetching a batch's rows before blending them: `e[l * F + k]` is the sum over the corners
+    /// b = 0..8, in order, of `weight_b * row_b[k]` (SEMANTICS.md section 4, `uniform_hash`).
     pub fn encode_many(&self, points: &[Vec3], out: &mut [f32]) {
         let f = self.shape.features;
         let t = self.shape.table_size;
@@ -428,20 +379,38 @@ mod tests {
     }
 
     #[test]
-    fn corners_are_the_reference_hash_and_weights() {
-        use nerf_asset_core::reference::{corner_vertex, corner_weight, hash_vertex};
-        let n = Network::new(NetShape::small(), 1.0, false, 3).unwrap();
-        for i in 0..200 {
-            let t = i as f32 / 200.0;
-            let u = n.unit(Vec3::new((t * 31.0).sin(), (t * 17.0).cos(), 2.0 * t - 1.0));
+    fn encode_many_is_the_reference_encoding() {
+        use nerf_asset_core::reference::{corner_vertex, corner_weight, hash_vertex, level_coords};
+        let mut n = Network::new(NetShape::small(), 1.0, false, 3).unwrap();
+        n.table
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = ((i * 7919) % 1000) as f32 / 500.0 - 1.0);
+        // More than one batch of lanes, and a partial last one.
+        let points: Vec<Vec3> = (0..150)
+            .map(|i| {
+                let t = i as f32 / 150.0;
+                Vec3::new((t * 31.0).sin(), (t * 17.0).cos(), 2.0 * t - 1.0)
+            })
+            .collect();
+        let (f, t, e_len) = (n.shape.features, n.shape.table_size, n.shape.encoded_len());
+        let mut out = vec![f32::NAN; points.len() * e_len];
+        n.encode_many(&points, &mut out);
+        for (i, &p) in points.iter().enumerate() {
+            let u = n.unit(p);
             for l in 0..n.shape.levels {
-                let (rows, ws) = n.corners(u, l);
                 let (c, w) = level_coords(GridMode::UniformHash, u, n.shape.res[l]);
+                let mut want = vec![0.0f32; f];
                 for b in 0..8 {
-                    let want = hash_vertex(corner_vertex(c, b), n.shape.table_size as u32);
-                    assert_eq!(rows[b], (l * n.shape.table_size) as u32 + want);
-                    assert_eq!(ws[b].to_bits(), corner_weight(w, b).to_bits());
+                    let r = l * t + hash_vertex(corner_vertex(c, b), t as u32) as usize;
+                    let row = &n.table[r * f..(r + 1) * f];
+                    for (e, &x) in want.iter_mut().zip(row) {
+                        *e += corner_weight(w, b) * x;
+                    }
                 }
+                let got = &out[i * e_len + l * f..i * e_len + (l + 1) * f];
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(got), bits(&want), "point {i} level {l}");
             }
         }
     }
