@@ -839,26 +839,29 @@ impl TrainKernels for CpuKernels {
                         prefetch(p, r * f);
                         prefetch(state, r * stride);
                     }
-                    if f == 4 {
-                        // Four features are one SSE vector: the row's divisions and square
-                        // roots are one instruction each (the same IEEE operations per lane as
-                        // `update`, in the same order).
+                    if f.is_multiple_of(4) {
+                        // Four features at a time are one SSE vector: their divisions and
+                        // square roots are one instruction each (the same IEEE operations per
+                        // lane as `update`, in the same order, so the same bits).
                         let (b1v, b1c) = (Vec4::splat(b1), Vec4::splat(1.0 - b1));
                         let (b2v, b2c) = (Vec4::splat(b2), Vec4::splat(1.0 - b2));
                         let (lrv, bc1v) = (Vec4::splat(lr), Vec4::splat(bc1));
                         let (bc2v, epsv) = (Vec4::splat(bc2), Vec4::splat(eps));
                         for &r in rows {
-                            let pr = &mut p[r * 4..r * 4 + 4];
-                            let st = &mut state[r * stride..r * stride + 12];
-                            let g = Vec4::from_slice(&st[..4]);
-                            let m = b1v * Vec4::from_slice(&st[4..8]) + b1c * g;
-                            let v = b2v * Vec4::from_slice(&st[8..12]) + b2c * g * g;
-                            let np = Vec4::from_slice(pr)
-                                - lrv * (m / bc1v) / ((v / bc2v).sqrt() + epsv);
-                            np.write_to_slice(pr);
-                            st[..4].fill(0.0);
-                            m.write_to_slice(&mut st[4..8]);
-                            v.write_to_slice(&mut st[8..12]);
+                            let st = &mut state[r * stride..r * stride + 3 * f];
+                            for k in (0..f).step_by(4) {
+                                let pk = &mut p[r * f + k..r * f + k + 4];
+                                let g = Vec4::from_slice(&st[k..k + 4]);
+                                let m = b1v * Vec4::from_slice(&st[f + k..f + k + 4]) + b1c * g;
+                                let v = b2v * Vec4::from_slice(&st[2 * f + k..2 * f + k + 4])
+                                    + b2c * g * g;
+                                let np = Vec4::from_slice(pk)
+                                    - lrv * (m / bc1v) / ((v / bc2v).sqrt() + epsv);
+                                np.write_to_slice(pk);
+                                st[k..k + 4].fill(0.0);
+                                m.write_to_slice(&mut st[f + k..f + k + 4]);
+                                v.write_to_slice(&mut st[2 * f + k..2 * f + k + 4]);
+                            }
                         }
                         return;
                     }

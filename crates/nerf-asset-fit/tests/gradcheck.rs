@@ -242,12 +242,12 @@ fn lazy_adam_moves_only_touched_rows_and_frozen_vdep_stays() {
     );
 }
 
-/// The lazy Adam's rows (a four-feature row is updated as one vector) are the textbook
+/// The lazy Adam's rows (four features at a time are updated as one vector) are the textbook
 /// update of every element, to the bit, over several steps; the hashed 4096-row level has
 /// hundreds of touched rows, several of the update's prefetch batches.
 #[test]
 fn lazy_adam_rows_are_the_textbook_update() {
-    for (features, table_size, fine_res) in [(2, 64, 5), (4, 64, 5), (4, 4096, 33)] {
+    for (features, table_size, fine_res) in [(2, 64, 5), (4, 64, 5), (8, 64, 5), (4, 4096, 33)] {
         let mut net = tiny_shaped(false, 8, features, table_size, fine_res);
         let cfg = AdamConfig::default();
         let n = net.table.len();
