@@ -26,9 +26,11 @@ use nerf_asset_core::reference::sigmoid;
 use nerf_asset::avx2::{self, Avx2Work};
 use nerf_asset::corners::{prefetch, CornerLanes, LANES};
 
-use crate::net::{encode_dir, Dense, Network, MAX_WIDTH};
+use crate::net::Network;
 
+mod chunk_mlps;
 mod per_sample;
+use chunk_mlps::ChunkMlps;
 pub use per_sample::SampleGrad;
 
 /// Samples per work unit (fixed: the order of the gradient sums depends on it).
@@ -405,153 +407,6 @@ impl CpuKernels {
     }
 }
 
-/// `y = act(x W + b)`, accumulated from the bias in input order (SEMANTICS.md section 5).
-#[inline(always)]
-fn layer_fwd(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
-    // Widths known at compile time keep the accumulators in registers.
-    macro_rules! fixed {
-        ($($n:literal)*) => {
-            match l.n_out {
-                $($n => fwd_fixed::<$n>(l, x, y, relu),)*
-                _ => fwd_any(l, x, y, relu),
-            }
-        };
-    }
-    fixed!(4 8 12 16 20 24 28 32 48 64)
-}
-
-#[inline(always)]
-fn fwd_fixed<const N: usize>(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
-    let mut acc: [f32; N] = l.b[..N].try_into().expect("bias of width N");
-    for (wr, &xi) in l.w.chunks_exact(N).zip(&x[..l.n_in]) {
-        for o in 0..N {
-            acc[o] += xi * wr[o];
-        }
-    }
-    if relu {
-        acc.iter_mut().for_each(|v| *v = v.max(0.0));
-    }
-    y[..N].copy_from_slice(&acc);
-}
-
-#[inline(always)]
-fn fwd_any(l: &Dense, x: &[f32], y: &mut [f32], relu: bool) {
-    let y = &mut y[..l.n_out];
-    y.copy_from_slice(&l.b);
-    for (i, &xi) in x[..l.n_in].iter().enumerate() {
-        let wr = &l.w[i * l.n_out..(i + 1) * l.n_out];
-        for (yo, &wo) in y.iter_mut().zip(wr) {
-            *yo += xi * wo;
-        }
-    }
-    if relu {
-        y.iter_mut().for_each(|v| *v = v.max(0.0));
-    }
-}
-
-/// Backward of `y = x W + b` given `dy`: accumulates the layer's gradient `g` (weights then
-/// bias), writes `dx[..n]` for the first `n` inputs (`n = dx.len()`).
-#[inline(always)]
-fn layer_bwd(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx: &mut [f32]) {
-    macro_rules! fixed {
-        ($($n:literal)*) => {
-            match l.n_out {
-                $($n => bwd_fixed::<$n>(l, x, dy, g, dx),)*
-                _ => bwd_any(l, x, dy, g, dx),
-            }
-        };
-    }
-    fixed!(4 8 12 16 20 24 28 32 48 64)
-}
-
-#[inline(always)]
-fn bwd_fixed<const N: usize>(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx: &mut [f32]) {
-    let dy: [f32; N] = dy[..N].try_into().expect("dy of width N");
-    let (gw, gb) = g.split_at_mut(l.n_in * N);
-    for o in 0..N {
-        gb[o] += dy[o];
-    }
-    for (gr, &xi) in gw.chunks_exact_mut(N).zip(&x[..l.n_in]) {
-        if xi != 0.0 {
-            for o in 0..N {
-                gr[o] += xi * dy[o];
-            }
-        }
-    }
-    for (dxi, wr) in dx.iter_mut().zip(l.w.chunks_exact(N)) {
-        let mut acc = 0.0;
-        for o in 0..N {
-            acc += wr[o] * dy[o];
-        }
-        *dxi = acc;
-    }
-}
-
-#[inline(always)]
-fn bwd_any(l: &Dense, x: &[f32], dy: &[f32], g: &mut [f32], dx: &mut [f32]) {
-    let dy = &dy[..l.n_out];
-    let (gw, gb) = g.split_at_mut(l.n_in * l.n_out);
-    for (b, &d) in gb.iter_mut().zip(dy) {
-        *b += d;
-    }
-    for (i, &xi) in x[..l.n_in].iter().enumerate() {
-        if xi == 0.0 {
-            continue;
-        }
-        let gr = &mut gw[i * l.n_out..(i + 1) * l.n_out];
-        for (gwo, &d) in gr.iter_mut().zip(dy) {
-            *gwo += xi * d;
-        }
-    }
-    for (i, dxi) in dx.iter_mut().enumerate() {
-        let wr = &l.w[i * l.n_out..(i + 1) * l.n_out];
-        *dxi = wr.iter().zip(dy).map(|(&w, &d)| w * d).sum();
-    }
-}
-
-/// Per-thread activations of one sample: `acts[k]` is the input of layer k.
-struct Scratch {
-    spatial: Vec<[f32; MAX_WIDTH]>,
-    vdep: Vec<[f32; MAX_WIDTH]>,
-    dy: [f32; MAX_WIDTH],
-    dx: [f32; MAX_WIDTH],
-}
-
-impl Scratch {
-    fn new(net: &Network) -> Scratch {
-        Scratch {
-            spatial: vec![[0.0; MAX_WIDTH]; net.spatial.len() + 1],
-            vdep: vec![[0.0; MAX_WIDTH]; net.vdep.len() + 1],
-            dy: [0.0; MAX_WIDTH],
-            dx: [0.0; MAX_WIDTH],
-        }
-    }
-}
-
-/// Raw spatial output `s` and (when `dir` is given and the vdep MLP is live) raw vdep
-/// output `v` of one point from its encoding in `sc.spatial[0]` (written by
-/// [`Network::encode_many`]); the scratch keeps every layer's input for the backward.
-#[inline(always)]
-fn forward_mlps(net: &Network, dir: Option<Vec3>, sc: &mut Scratch) {
-    let n = net.spatial.len();
-    for (k, l) in net.spatial.iter().enumerate() {
-        let (a, b) = sc.spatial.split_at_mut(k + 1);
-        layer_fwd(l, &a[k], &mut b[0], k + 1 < n);
-    }
-    if let Some(d) = dir {
-        let nf = net.shape.spatial_out() - 4;
-        let s = sc.spatial[n];
-        let z = &mut sc.vdep[0];
-        z[..nf].copy_from_slice(&s[4..4 + nf]);
-        encode_dir(d, net.shape.viewdir_pos_freq, &mut z[nf..]);
-        let m = net.vdep.len();
-        for (k, l) in net.vdep.iter().enumerate() {
-            let (a, b) = sc.vdep.split_at_mut(k + 1);
-            layer_fwd(l, &a[k], &mut b[0], k + 1 < m);
-        }
-    }
-}
-
 /// The raw spatial output `s` (stride `spatial_out`) and sample colour (SEMANTICS.md
 /// section 7, additive) of each point seen along `dirs`: the trainer's own inference,
 /// checked against the engine's query in the tests.
@@ -561,20 +416,30 @@ pub fn predict(net: &Network, points: &[Vec3], dirs: &[Vec3]) -> (Vec<f32>, Vec<
         .par_chunks(CHUNK)
         .zip(dirs.par_chunks(CHUNK))
         .map(|(ps, ds)| {
-            let mut sc = Scratch::new(net);
-            let mut s_out = Vec::with_capacity(ps.len() * so);
-            let mut c_out = Vec::with_capacity(ps.len());
             let e_len = net.shape.encoded_len();
             let mut enc = vec![0.0f32; ps.len() * e_len];
             net.encode_many(ps, &mut enc);
-            for (j, &d) in ds.iter().enumerate() {
-                let d = d.normalize_or_zero();
-                sc.spatial[0][..e_len].copy_from_slice(&enc[j * e_len..(j + 1) * e_len]);
-                forward_mlps(net, (!net.vdep_frozen).then_some(d), &mut sc);
-                let s = &sc.spatial[net.spatial.len()][..so];
-                let v = vdep_logits(net, &sc);
-                s_out.extend_from_slice(s);
+            let live: Vec<(usize, Vec3)> = if net.vdep_frozen {
+                Vec::new()
+            } else {
+                ds.iter()
+                    .map(|d| d.normalize_or_zero())
+                    .enumerate()
+                    .collect()
+            };
+            let mlps = ChunkMlps::forward(net, &enc, ps.len(), &live);
+            let frozen = frozen_vdep_logits(net);
+            let mut s_out = Vec::with_capacity(ps.len() * so);
+            let mut c_out = Vec::with_capacity(ps.len());
+            for j in 0..ps.len() {
+                let s: Vec<f32> = (0..so).map(|c| mlps.s(net, j, c)).collect();
+                let v = if net.vdep_frozen {
+                    frozen
+                } else {
+                    [0, 1, 2].map(|c| mlps.v(j, c))
+                };
                 c_out.push([0, 1, 2].map(|c| (sigmoid(s[1 + c]) + sigmoid(v[c])).min(1.0)));
+                s_out.extend(s);
             }
             (s_out, c_out)
         })
@@ -588,15 +453,11 @@ pub fn predict(net: &Network, points: &[Vec3], dirs: &[Vec3]) -> (Vec<f32>, Vec<
     (s, c)
 }
 
+/// The vdep logits of a frozen (unlit) view-dependent MLP: its output bias.
 #[inline]
-fn vdep_logits(net: &Network, sc: &Scratch) -> [f32; 3] {
-    if net.vdep_frozen {
-        let b = &net.vdep.last().expect("validated").b;
-        [b[0], b[1], b[2]]
-    } else {
-        let v = &sc.vdep[net.vdep.len()];
-        [v[0], v[1], v[2]]
-    }
+fn frozen_vdep_logits(net: &Network) -> [f32; 3] {
+    let b = &net.vdep.last().expect("validated").b;
+    [b[0], b[1], b[2]]
 }
 
 /// Forward, loss and backward of one chunk: returns its MLP gradient sum and stats, writes
@@ -614,23 +475,30 @@ fn chunk_fwd_bwd(
     d_enc: &mut [f32],
 ) -> (Vec<f32>, StepStats) {
     let mut g = vec![0.0f32; n_params];
-    let mut sc = Scratch::new(net);
     let mut stats = StepStats::default();
     let e_len = net.shape.encoded_len();
-    let ns = net.spatial.len();
-    let nv = net.vdep.len();
-    let so = net.shape.spatial_out();
-    let nf = so - 4;
-    let mut ds = [0.0f32; MAX_WIDTH];
-    let mut enc = vec![0.0f32; range.len() * e_len];
+    let n = range.len();
+    let mut enc = vec![0.0f32; n * e_len];
     net.encode_many(&batch.points[range.clone()], &mut enc);
+    // The view-dependent MLP runs (and learns) only where the colour term counts.
+    let live: Vec<(usize, Vec3)> = if net.vdep_frozen {
+        Vec::new()
+    } else {
+        range
+            .clone()
+            .enumerate()
+            .filter(|&(_, i)| batch.colour_weight[i] > 0.0)
+            .map(|(j, i)| (j, batch.dirs[i]))
+            .collect()
+    };
+    let mut mlps = ChunkMlps::forward(net, &enc, n, &live);
+    let frozen = frozen_vdep_logits(net);
+    let mut ds = vec![[0.0f32; 4]; n];
+    let mut dv = vec![[0.0f32; 4]; live.len()];
+    let mut li = 0;
     for (j, i) in range.enumerate() {
         let cw = batch.colour_weight[i];
-        let live_vdep = cw > 0.0 && !net.vdep_frozen;
-        sc.spatial[0][..e_len].copy_from_slice(&enc[j * e_len..(j + 1) * e_len]);
-        forward_mlps(net, live_vdep.then_some(batch.dirs[i]), &mut sc);
-        let s = sc.spatial[ns];
-        ds[..so].iter_mut().for_each(|x| *x = 0.0);
+        let s = [0, 1, 2, 3].map(|c| mlps.s(net, j, c));
         // Density term on the raw output s0 (the density grid bakes s0; sigma = exp(s0)).
         let r = match batch.density[i] {
             DensityTarget::Exact(t) => s[0] - t,
@@ -638,11 +506,15 @@ fn chunk_fwd_bwd(
             DensityTarget::AtMost(t) => (s[0] - t).max(0.0),
         };
         let mut loss = (weights.density * r * r) as f64;
-        ds[0] = 2.0 * weights.density * r * inv_n;
-        let mut dv = [0.0f32; 4];
+        ds[j][0] = 2.0 * weights.density * r * inv_n;
         if cw > 0.0 {
-            let v = vdep_logits(net, &sc);
+            let v = if net.vdep_frozen {
+                frozen
+            } else {
+                [0, 1, 2].map(|c| mlps.v(li, c))
+            };
             let t = batch.colour[i];
+            let mut dvj = [0.0f32; 4];
             for c in 0..3 {
                 let diff = sigmoid(s[1 + c]);
                 let spec = sigmoid(v[c]);
@@ -654,51 +526,18 @@ fn chunk_fwd_bwd(
                 stats.colour_count += 1;
                 if sum < 1.0 {
                     let dc = 2.0 * weights.colour * cw * e * inv_n;
-                    ds[1 + c] = dc * diff * (1.0 - diff);
-                    dv[c] = dc * spec * (1.0 - spec);
+                    ds[j][1 + c] = dc * diff * (1.0 - diff);
+                    dvj[c] = dc * spec * (1.0 - spec);
                 }
+            }
+            if !net.vdep_frozen {
+                dv[li] = dvj;
+                li += 1;
             }
         }
         stats.loss += loss;
-        if live_vdep {
-            // Backward through the vdep MLP into the features s[4..].
-            sc.dy[..4].copy_from_slice(&dv);
-            for k in (0..nv).rev() {
-                let l = &net.vdep[k];
-                let off = offsets[ns + k];
-                let n_dx = if k == 0 { nf } else { l.n_in };
-                let (x, dy, dx) = (&sc.vdep[k], &sc.dy, &mut sc.dx[..n_dx]);
-                layer_bwd(l, x, dy, &mut g[off..off + l.params()], dx);
-                if k > 0 {
-                    // Through the ReLU of the layer below's output (= this layer's input).
-                    for (o, d) in sc.dy[..l.n_in].iter_mut().enumerate() {
-                        *d = if sc.vdep[k][o] > 0.0 { sc.dx[o] } else { 0.0 };
-                    }
-                }
-            }
-            ds[4..4 + nf].copy_from_slice(&sc.dx[..nf]);
-        }
-        sc.dy[..so].copy_from_slice(&ds[..so]);
-        let de = &mut d_enc[j * e_len..(j + 1) * e_len];
-        for k in (0..ns).rev() {
-            let l = &net.spatial[k];
-            let off = offsets[k];
-            let (x, dy) = (&sc.spatial[k], &sc.dy);
-            if k == 0 {
-                layer_bwd(l, x, dy, &mut g[off..off + l.params()], de);
-            } else {
-                let dx = &mut sc.dx[..l.n_in];
-                layer_bwd(l, x, dy, &mut g[off..off + l.params()], dx);
-                for (o, d) in sc.dy[..l.n_in].iter_mut().enumerate() {
-                    *d = if sc.spatial[k][o] > 0.0 {
-                        sc.dx[o]
-                    } else {
-                        0.0
-                    };
-                }
-            }
-        }
     }
+    mlps.backward(net, &ds, &dv, offsets, &mut g, d_enc);
     (g, stats)
 }
 

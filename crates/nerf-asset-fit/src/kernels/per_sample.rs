@@ -12,8 +12,8 @@ use rayon::prelude::*;
 use nerf_asset::avx2::{self, Avx2Work};
 use nerf_asset_core::reference::sigmoid;
 
-use super::{forward_mlps, layer_bwd, layer_offsets, vdep_logits, CpuKernels, Scratch, CHUNK};
-use crate::net::{Network, MAX_WIDTH};
+use super::{frozen_vdep_logits, layer_offsets, ChunkMlps, CpuKernels, CHUNK};
+use crate::net::Network;
 
 /// The gradient of the loss with respect to one sample's outputs: its raw density `s[0]` and
 /// its colour (SEMANTICS.md section 7, additive; before the `min(.., 1)`, which this backward
@@ -35,70 +35,48 @@ fn chunk_bwd(
     d_enc: &mut [f32],
 ) -> Vec<f32> {
     let mut g = vec![0.0f32; n_params];
-    let mut sc = Scratch::new(net);
     let e_len = net.shape.encoded_len();
-    let ns = net.spatial.len();
-    let nv = net.vdep.len();
-    let so = net.shape.spatial_out();
-    let nf = so - 4;
-    let mut ds = [0.0f32; MAX_WIDTH];
-    let mut enc = vec![0.0f32; points.len() * e_len];
+    let n = points.len();
+    let mut enc = vec![0.0f32; n * e_len];
     net.encode_many(points, &mut enc);
-    for (j, (&d, gr)) in dirs.iter().zip(grads).enumerate() {
-        let live_vdep = !net.vdep_frozen && gr.d_rgb.iter().any(|&x| x != 0.0);
-        let dir = (!net.vdep_frozen).then(|| d.normalize_or_zero());
-        sc.spatial[0][..e_len].copy_from_slice(&enc[j * e_len..(j + 1) * e_len]);
-        forward_mlps(net, dir, &mut sc);
-        let s = sc.spatial[ns];
-        ds[..so].iter_mut().for_each(|x| *x = 0.0);
-        ds[0] = gr.d_s0;
-        let v = vdep_logits(net, &sc);
-        let mut dv = [0.0f32; 4];
+    // Samples without a colour gradient give the view-dependent MLP nothing to learn.
+    let live: Vec<(usize, Vec3)> = if net.vdep_frozen {
+        Vec::new()
+    } else {
+        dirs.iter()
+            .zip(grads)
+            .enumerate()
+            .filter(|(_, (_, gr))| gr.d_rgb.iter().any(|&x| x != 0.0))
+            .map(|(j, (d, _))| (j, d.normalize_or_zero()))
+            .collect()
+    };
+    let mut mlps = ChunkMlps::forward(net, &enc, n, &live);
+    let frozen = frozen_vdep_logits(net);
+    let mut ds = vec![[0.0f32; 4]; n];
+    let mut dv = vec![[0.0f32; 4]; live.len()];
+    let mut live_at = live.iter().map(|&(j, _)| j).enumerate().peekable();
+    for (j, gr) in grads.iter().enumerate() {
+        ds[j][0] = gr.d_s0;
+        let (v, li) = if net.vdep_frozen {
+            (frozen, None)
+        } else if let Some((li, _)) = live_at.next_if(|&(_, lj)| lj == j) {
+            ([0, 1, 2].map(|c| mlps.v(li, c)), Some(li))
+        } else {
+            // No colour gradient: every term below is +-0, which changes no gradient bit.
+            continue;
+        };
         for c in 0..3 {
-            let diff = sigmoid(s[1 + c]);
+            let diff = sigmoid(mlps.s(net, j, 1 + c));
             let spec = sigmoid(v[c]);
             if diff + spec < 1.0 {
-                ds[1 + c] = gr.d_rgb[c] * diff * (1.0 - diff);
-                dv[c] = gr.d_rgb[c] * spec * (1.0 - spec);
-            }
-        }
-        if live_vdep {
-            sc.dy[..4].copy_from_slice(&dv);
-            for k in (0..nv).rev() {
-                let l = &net.vdep[k];
-                let off = offsets[ns + k];
-                let n_dx = if k == 0 { nf } else { l.n_in };
-                let (x, dy, dx) = (&sc.vdep[k], &sc.dy, &mut sc.dx[..n_dx]);
-                layer_bwd(l, x, dy, &mut g[off..off + l.params()], dx);
-                if k > 0 {
-                    for (o, d) in sc.dy[..l.n_in].iter_mut().enumerate() {
-                        *d = if sc.vdep[k][o] > 0.0 { sc.dx[o] } else { 0.0 };
-                    }
-                }
-            }
-            ds[4..4 + nf].copy_from_slice(&sc.dx[..nf]);
-        }
-        sc.dy[..so].copy_from_slice(&ds[..so]);
-        let de = &mut d_enc[j * e_len..(j + 1) * e_len];
-        for k in (0..ns).rev() {
-            let l = &net.spatial[k];
-            let off = offsets[k];
-            let (x, dy) = (&sc.spatial[k], &sc.dy);
-            if k == 0 {
-                layer_bwd(l, x, dy, &mut g[off..off + l.params()], de);
-            } else {
-                let dx = &mut sc.dx[..l.n_in];
-                layer_bwd(l, x, dy, &mut g[off..off + l.params()], dx);
-                for (o, d) in sc.dy[..l.n_in].iter_mut().enumerate() {
-                    *d = if sc.spatial[k][o] > 0.0 {
-                        sc.dx[o]
-                    } else {
-                        0.0
-                    };
+                ds[j][1 + c] = gr.d_rgb[c] * diff * (1.0 - diff);
+                if let Some(li) = li {
+                    dv[li][c] = gr.d_rgb[c] * spec * (1.0 - spec);
                 }
             }
         }
     }
+    mlps.backward(net, &ds, &dv, offsets, &mut g, d_enc);
     g
 }
 
