@@ -336,3 +336,118 @@ fn weight_grad_blocks<const OB: usize>(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::net::NetShape;
+
+    /// One sample at a time, textbook loops: `y = act(b + sum_i x_i w_i)` in input order.
+    fn layer(l: &Dense, x: &[f32], relu: bool) -> Vec<f32> {
+        (0..l.n_out)
+            .map(|o| {
+                let mut a = l.b[o];
+                for (i, &xi) in x.iter().enumerate() {
+                    a += xi * l.w[i * l.n_out + o];
+                }
+                if relu {
+                    a.max(0.0)
+                } else {
+                    a
+                }
+            })
+            .collect()
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn a_chunk_is_one_sample_at_a_time() {
+        let net = Network::new(NetShape::small(), 1.0, false, 5).unwrap();
+        let (e_len, n) = (net.shape.encoded_len(), 21); // two full tiles and a partial one
+        let enc: Vec<f32> = (0..n * e_len)
+            .map(|i| ((i * 7919) % 613) as f32 / 300.0 - 1.0)
+            .collect();
+        let dir = |j: usize| Vec3::new(j as f32, 1.0, -2.0).normalize();
+        let live: Vec<(usize, Vec3)> = (0..n).filter(|j| j % 3 != 1).map(|j| (j, dir(j))).collect();
+        let mut mlps = ChunkMlps::forward(&net, &enc, n, &live);
+        let ds: Vec<[f32; 4]> = (0..n).map(|j| [0.3, -0.2, j as f32 * 0.01, 0.5]).collect();
+        let dv: Vec<[f32; 4]> = (0..live.len())
+            .map(|li| [0.1, li as f32 * 0.02, -0.4, 0.0])
+            .collect();
+        let offsets = super::super::layer_offsets(&net);
+        let mut g = vec![0.0; net.mlp_params()];
+        let mut d_enc = vec![f32::NAN; n * e_len];
+        mlps.backward(&net, &ds, &dv, &offsets, &mut g, &mut d_enc);
+
+        let mut want_g = vec![0.0f32; net.mlp_params()];
+        let so = net.shape.spatial_out();
+        let mut live_at = live.iter().enumerate().peekable();
+        for j in 0..n {
+            // Forward, keeping each layer's input.
+            let mut xs = vec![enc[j * e_len..(j + 1) * e_len].to_vec()];
+            for (k, l) in net.spatial.iter().enumerate() {
+                xs.push(layer(l, xs.last().unwrap(), k + 1 < net.spatial.len()));
+            }
+            let s = xs.last().unwrap().clone();
+            for (c, &sc) in s.iter().enumerate() {
+                assert_eq!(mlps.s(&net, j, c).to_bits(), sc.to_bits(), "s[{c}] of {j}");
+            }
+            let mut dy = vec![0.0f32; so];
+            dy[..4].copy_from_slice(&ds[j]);
+            let mut backward = |layers: &[Dense],
+                                xs: &[Vec<f32>],
+                                base: usize,
+                                mut dy: Vec<f32>| {
+                for k in (0..layers.len()).rev() {
+                    let l = &layers[k];
+                    let off = offsets[base + k];
+                    for i in 0..l.n_in {
+                        for o in 0..l.n_out {
+                            want_g[off + i * l.n_out + o] += xs[k][i] * dy[o];
+                        }
+                    }
+                    for o in 0..l.n_out {
+                        want_g[off + l.n_in * l.n_out + o] += dy[o];
+                    }
+                    let dx: Vec<f32> = (0..l.n_in)
+                        .map(|i| (0..l.n_out).fold(0.0, |a, o| a + l.w[i * l.n_out + o] * dy[o]))
+                        .collect();
+                    dy = if k > 0 {
+                        dx.iter()
+                            .zip(&xs[k])
+                            .map(|(&d, &x)| if x > 0.0 { d } else { 0.0 })
+                            .collect()
+                    } else {
+                        dx
+                    };
+                }
+                dy
+            };
+            if let Some((li, _)) = live_at.next_if(|(_, &(lj, _))| lj == j) {
+                let mut z = s[4..].to_vec();
+                let mut de = vec![0.0; net.shape.vdep_in() - z.len()];
+                encode_dir(dir(j), net.shape.viewdir_pos_freq, &mut de);
+                z.extend(de);
+                let mut vs = vec![z];
+                for (k, l) in net.vdep.iter().enumerate() {
+                    vs.push(layer(l, vs.last().unwrap(), k + 1 < net.vdep.len()));
+                }
+                for (c, &v) in vs[net.vdep.len()].iter().enumerate() {
+                    assert_eq!(mlps.v(li, c).to_bits(), v.to_bits(), "v[{c}] of {j}");
+                }
+                let dz = backward(&net.vdep, &vs, net.spatial.len(), dv[li].to_vec());
+                dy[4..].copy_from_slice(&dz[..so - 4]);
+            }
+            let de = backward(&net.spatial, &xs, 0, dy);
+            assert_eq!(
+                bits(&d_enc[j * e_len..(j + 1) * e_len]),
+                bits(&de),
+                "d_enc of {j}"
+            );
+        }
+        assert_eq!(bits(&g), bits(&want_g), "the MLP gradients");
+    }
+}
