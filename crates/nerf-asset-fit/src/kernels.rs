@@ -18,7 +18,7 @@
 //! each in sample order. The result therefore depends on the seed alone, not on the thread
 //! count.
 
-use glam::{Vec3, Vec4};
+use glam::Vec3;
 use rayon::prelude::*;
 
 use nerf_asset_core::reference::sigmoid;
@@ -230,32 +230,16 @@ impl RowSet {
         self.words.iter().map(|w| w.count_ones() as usize).sum()
     }
 
-    /// Visits the rows in ascending order, up to [`LANES`] at a time, and empties the set:
-    /// `visit(ahead, rows)` works on `rows` after it has prefetched `ahead`, the batch after
-    /// them, so a batch's lines are a whole batch's work on their way (prefetched just before
-    /// their own use they still stalled the update). Every row comes once as `ahead` and then
-    /// once as `rows`.
-    fn drain(&mut self, mut visit: impl FnMut(&[usize], &[usize])) {
-        let mut batches = [[0usize; LANES]; 2];
-        let (mut cur, mut n, mut ready) = (0, 0, 0);
+    /// Moves the rows into `out` in ascending order and empties the set.
+    fn take(&mut self, out: &mut Vec<u32>) {
+        out.clear();
         for (i, word) in self.words.iter_mut().enumerate() {
             let mut bits = std::mem::take(word);
             while bits != 0 {
-                batches[cur][n] = i * 64 + bits.trailing_zeros() as usize;
-                n += 1;
-                if n == LANES {
-                    let [a, b] = &batches;
-                    let (ahead, rows) = if cur == 0 { (a, b) } else { (b, a) };
-                    visit(ahead, &rows[..ready]);
-                    (cur, n, ready) = (1 - cur, 0, LANES);
-                }
+                out.push((i * 64) as u32 + bits.trailing_zeros());
                 bits &= bits - 1;
             }
         }
-        let [a, b] = &batches;
-        let (ahead, rows) = if cur == 0 { (a, b) } else { (b, a) };
-        visit(&ahead[..n], &rows[..ready]);
-        visit(&[], &ahead[..n]);
     }
 }
 
@@ -634,14 +618,15 @@ impl TrainKernels for CpuKernels {
         let t = self.step.max(1) as i32;
         let bc1 = 1.0 - adam.beta1.powi(t);
         let bc2 = 1.0 - adam.beta2.powi(t);
-        let (b1, b2, eps) = (adam.beta1, adam.beta2, adam.eps);
-        let update = move |p: &mut f32, g: f32, m: &mut f32, v: &mut f32, lr: f32| {
-            *m = b1 * *m + (1.0 - b1) * g;
-            *v = b2 * *v + (1.0 - b2) * g * g;
-            *p -= lr * (*m / bc1) / ((*v / bc2).sqrt() + eps);
+        let step = AdamStep {
+            b1: adam.beta1,
+            b2: adam.beta2,
+            eps: adam.eps,
+            lr: lr * adam.mlp_lr_scale,
+            bc1,
+            bc2,
         };
         // Dense Adam over the MLPs (a frozen vdep MLP keeps its constant).
-        let mlp_lr = lr * adam.mlp_lr_scale;
         let mut off = 0;
         let n_spatial = net.spatial.len();
         let frozen = net.vdep_frozen;
@@ -654,8 +639,11 @@ impl TrainKernels for CpuKernels {
             let live = k < n_spatial || !frozen;
             for p in l.w.iter_mut().chain(l.b.iter_mut()) {
                 if live {
-                    let g = self.mlp_grad[off];
-                    update(p, g, &mut self.mlp_m[off], &mut self.mlp_v[off], mlp_lr);
+                    let mut pv = [*p];
+                    let (m, v) = (&mut self.mlp_m[off], &mut self.mlp_v[off]);
+                    let (mut mv, mut vv) = ([*m], [*v]);
+                    step.update(&mut pv, &[self.mlp_grad[off]], &mut mv, &mut vv);
+                    (*p, *m, *v) = (pv[0], mv[0], vv[0]);
                 }
                 self.mlp_grad[off] = 0.0;
                 off += 1;
@@ -668,53 +656,158 @@ impl TrainKernels for CpuKernels {
         let tsz = net.shape.table_size;
         let f = net.shape.features;
         let stride = self.table_state.stride;
+        let adam = AdamStep { lr, ..step };
         net.table
             .par_chunks_mut(tsz * f)
             .zip(self.table_state.floats_mut().par_chunks_mut(tsz * stride))
             .zip(self.touched.par_iter_mut())
-            .for_each(|((p, state), touched)| {
-                touched.drain(|ahead, rows| {
-                    for &r in ahead {
-                        prefetch(p, r * f);
-                        prefetch(state, r * stride);
-                    }
-                    if f.is_multiple_of(4) {
-                        // Four features at a time are one SSE vector: their divisions and
-                        // square roots are one instruction each (the same IEEE operations per
-                        // lane as `update`, in the same order, so the same bits).
-                        let (b1v, b1c) = (Vec4::splat(b1), Vec4::splat(1.0 - b1));
-                        let (b2v, b2c) = (Vec4::splat(b2), Vec4::splat(1.0 - b2));
-                        let (lrv, bc1v) = (Vec4::splat(lr), Vec4::splat(bc1));
-                        let (bc2v, epsv) = (Vec4::splat(bc2), Vec4::splat(eps));
-                        for &r in rows {
-                            let st = &mut state[r * stride..r * stride + 3 * f];
-                            for k in (0..f).step_by(4) {
-                                let pk = &mut p[r * f + k..r * f + k + 4];
-                                let g = Vec4::from_slice(&st[k..k + 4]);
-                                let m = b1v * Vec4::from_slice(&st[f + k..f + k + 4]) + b1c * g;
-                                let v = b2v * Vec4::from_slice(&st[2 * f + k..2 * f + k + 4])
-                                    + b2c * g * g;
-                                let np = Vec4::from_slice(pk)
-                                    - lrv * (m / bc1v) / ((v / bc2v).sqrt() + epsv);
-                                np.write_to_slice(pk);
-                                st[k..k + 4].fill(0.0);
-                                m.write_to_slice(&mut st[f + k..f + k + 4]);
-                                v.write_to_slice(&mut st[2 * f + k..2 * f + k + 4]);
-                            }
-                        }
-                        return;
-                    }
-                    for &r in rows {
-                        let p = &mut p[r * f..(r + 1) * f];
-                        let st = &mut state[r * stride..r * stride + 3 * f];
-                        let (g, mv) = st.split_at_mut(f);
-                        let (m, v) = mv.split_at_mut(f);
-                        for k in 0..f {
-                            update(&mut p[k], g[k], &mut m[k], &mut v[k], lr);
-                            g[k] = 0.0;
-                        }
-                    }
-                });
+            .for_each(|((params, state), touched)| {
+                avx2::run(AdamLevel {
+                    adam: &adam,
+                    params,
+                    state,
+                    touched,
+                    features: f,
+                    stride,
+                })
             });
     }
+}
+
+/// Adam's constants for one step.
+#[derive(Debug, Clone, Copy)]
+struct AdamStep {
+    b1: f32,
+    b2: f32,
+    eps: f32,
+    lr: f32,
+    /// The bias corrections `1 - beta^t`.
+    bc1: f32,
+    bc2: f32,
+}
+
+impl AdamStep {
+    /// One element's update: the textbook Adam (the moments, then the bias-corrected step),
+    /// elementwise over `N` lanes, so every lane is the same IEEE operations in the same order
+    /// whatever `N` and the vector width (division and square root are exact per lane).
+    #[inline(always)]
+    fn update<const N: usize>(
+        &self,
+        p: &mut [f32; N],
+        g: &[f32; N],
+        m: &mut [f32; N],
+        v: &mut [f32; N],
+    ) {
+        for i in 0..N {
+            m[i] = self.b1 * m[i] + (1.0 - self.b1) * g[i];
+            v[i] = self.b2 * v[i] + (1.0 - self.b2) * g[i] * g[i];
+            p[i] -= self.lr * (m[i] / self.bc1) / ((v[i] / self.bc2).sqrt() + self.eps);
+        }
+    }
+}
+
+/// The lazy Adam of one level's touched rows, compiled for AVX2 where the CPU has it: its
+/// divisions and square roots bound it, and AVX2 does eight lanes of them at a time.
+struct AdamLevel<'a> {
+    adam: &'a AdamStep,
+    params: &'a mut [f32],
+    state: &'a mut [f32],
+    touched: &'a mut RowSet,
+    features: usize,
+    stride: usize,
+}
+
+impl Avx2Work for AdamLevel<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        let AdamLevel {
+            adam,
+            params: p,
+            state,
+            touched,
+            features: f,
+            stride,
+        } = self;
+        // A row's groups of four features (a row's `[grad; F], [m; F], [v; F]` come in fours
+        // too), two groups a vector of eight lanes. No closures here: one that LLVM does not
+        // inline is compiled without AVX2.
+        let mut rows = Vec::new();
+        touched.take(&mut rows);
+        let mut groups = Vec::with_capacity(LANES * f.div_ceil(4));
+        let batches = rows.len().div_ceil(LANES);
+        for i in 0..=batches {
+            // Prefetch batch i while batch i - 1 is updated: a batch's lines are then a whole
+            // batch's work on their way (prefetched just before their own update they stalled).
+            for &r in &rows[(i * LANES).min(rows.len())..((i + 1) * LANES).min(rows.len())] {
+                prefetch(p, r as usize * f);
+                prefetch(state, r as usize * stride);
+            }
+            if i == 0 {
+                continue;
+            }
+            let batch = &rows[(i - 1) * LANES..(i * LANES).min(rows.len())];
+            if !f.is_multiple_of(4) {
+                for &r in batch {
+                    let r = r as usize;
+                    for k in 0..f {
+                        let (gi, mi, vi) =
+                            (r * stride + k, r * stride + f + k, r * stride + 2 * f + k);
+                        let mut pk = [p[r * f + k]];
+                        let (mut m, mut v) = ([state[mi]], [state[vi]]);
+                        adam.update(&mut pk, &[state[gi]], &mut m, &mut v);
+                        p[r * f + k] = pk[0];
+                        (state[gi], state[mi], state[vi]) = (0.0, m[0], v[0]);
+                    }
+                }
+                continue;
+            }
+            groups.clear();
+            for &r in batch {
+                let r = r as usize;
+                for k in (0..f).step_by(4) {
+                    groups.push((r * f + k, r * stride + k));
+                }
+            }
+            let mut pairs = groups.chunks_exact(2);
+            for pair in &mut pairs {
+                let [(pa, sa), (pb, sb)] = [pair[0], pair[1]];
+                let mut pv = eight(p, pa, pb);
+                let g = eight(state, sa, sb);
+                let mut m = eight(state, sa + f, sb + f);
+                let mut v = eight(state, sa + 2 * f, sb + 2 * f);
+                adam.update(&mut pv, &g, &mut m, &mut v);
+                for (half, po, so) in [(0, pa, sa), (4, pb, sb)] {
+                    p[po..po + 4].copy_from_slice(&pv[half..half + 4]);
+                    state[so..so + 4].fill(0.0);
+                    state[so + f..so + f + 4].copy_from_slice(&m[half..half + 4]);
+                    state[so + 2 * f..so + 2 * f + 4].copy_from_slice(&v[half..half + 4]);
+                }
+            }
+            for &(po, so) in pairs.remainder() {
+                let mut pv = four(p, po);
+                let (mut m, mut v) = (four(state, so + f), four(state, so + 2 * f));
+                adam.update(&mut pv, &four(state, so), &mut m, &mut v);
+                p[po..po + 4].copy_from_slice(&pv);
+                state[so..so + 4].fill(0.0);
+                state[so + f..so + f + 4].copy_from_slice(&m);
+                state[so + 2 * f..so + 2 * f + 4].copy_from_slice(&v);
+            }
+        }
+    }
+}
+
+/// `x[a..a + 4]` then `x[b..b + 4]` as eight lanes.
+#[inline(always)]
+fn eight(x: &[f32], a: usize, b: usize) -> [f32; 8] {
+    let mut out = [0.0; 8];
+    out[..4].copy_from_slice(&x[a..a + 4]);
+    out[4..].copy_from_slice(&x[b..b + 4]);
+    out
+}
+
+#[inline(always)]
+fn four(x: &[f32], a: usize) -> [f32; 4] {
+    x[a..a + 4].try_into().expect("four floats")
 }
