@@ -17,7 +17,7 @@ use nerf_asset_core::{GridMode, Warp};
 
 use crate::error::FitError;
 
-/// Largest MLP width the kernels' per-sample scratch handles.
+/// Largest MLP width the trainer accepts (it bounds the per-chunk activations).
 pub const MAX_WIDTH: usize = 128;
 
 /// The sizes of a network; every one is stored in the asset.
