@@ -9,9 +9,9 @@
 //! feature): it would keep the table, the Adam moments and the gradient table on the device
 //! and read back only [`StepStats`] and, at export, the parameters.
 //!
-//! The chunks run compiled for AVX2 where the CPU has it ([`nerf_asset::avx2`], the CPU
-//! backend's dispatch): the loops are elementwise or in-order sums and nothing is fused, so the
-//! results are the same bits as the generic build's.
+//! The chunks and the lazy Adam run compiled for AVX2 where the CPU has it
+//! ([`nerf_asset::avx2`], the CPU backend's dispatch): the loops are elementwise or in-order
+//! sums and nothing is fused, so the results are the same bits as the generic build's.
 //!
 //! Determinism: samples are processed in fixed chunks of [`CHUNK`]; MLP gradients are summed
 //! per chunk and the chunk sums added in chunk order; the table scatter runs one level per task,
@@ -416,14 +416,14 @@ pub fn predict(net: &Network, points: &[Vec3], dirs: &[Vec3]) -> (Vec<f32>, Vec<
             let mut s_out = Vec::with_capacity(ps.len() * so);
             let mut c_out = Vec::with_capacity(ps.len());
             for j in 0..ps.len() {
-                let s: Vec<f32> = (0..so).map(|c| mlps.s(net, j, c)).collect();
+                s_out.extend((0..so).map(|c| mlps.s(net, j, c)));
                 let v = if net.vdep_frozen {
                     frozen
                 } else {
                     [0, 1, 2].map(|c| mlps.v(j, c))
                 };
+                let s = &s_out[j * so..];
                 c_out.push([0, 1, 2].map(|c| (sigmoid(s[1 + c]) + sigmoid(v[c])).min(1.0)));
-                s_out.extend(s);
             }
             (s_out, c_out)
         })
@@ -778,21 +778,22 @@ impl Avx2Work for AdamLevel<'_> {
                 let mut m = eight(state, sa + f, sb + f);
                 let mut v = eight(state, sa + 2 * f, sb + 2 * f);
                 adam.update(&mut pv, &g, &mut m, &mut v);
-                for (half, po, so) in [(0, pa, sa), (4, pb, sb)] {
-                    p[po..po + 4].copy_from_slice(&pv[half..half + 4]);
-                    state[so..so + 4].fill(0.0);
-                    state[so + f..so + f + 4].copy_from_slice(&m[half..half + 4]);
-                    state[so + 2 * f..so + 2 * f + 4].copy_from_slice(&v[half..half + 4]);
+                for (h, po, so) in [(0, pa, sa), (4, pb, sb)] {
+                    store_group(
+                        p,
+                        state,
+                        po,
+                        so,
+                        f,
+                        [half(&pv, h), half(&m, h), half(&v, h)],
+                    );
                 }
             }
             for &(po, so) in pairs.remainder() {
                 let mut pv = four(p, po);
                 let (mut m, mut v) = (four(state, so + f), four(state, so + 2 * f));
                 adam.update(&mut pv, &four(state, so), &mut m, &mut v);
-                p[po..po + 4].copy_from_slice(&pv);
-                state[so..so + 4].fill(0.0);
-                state[so + f..so + f + 4].copy_from_slice(&m);
-                state[so + 2 * f..so + 2 * f + 4].copy_from_slice(&v);
+                store_group(p, state, po, so, f, [pv, m, v]);
             }
         }
     }
@@ -810,4 +811,27 @@ fn eight(x: &[f32], a: usize, b: usize) -> [f32; 8] {
 #[inline(always)]
 fn four(x: &[f32], a: usize) -> [f32; 4] {
     x[a..a + 4].try_into().expect("four floats")
+}
+
+/// Lanes `h..h + 4` of eight.
+#[inline(always)]
+fn half(x: &[f32; 8], h: usize) -> [f32; 4] {
+    x[h..h + 4].try_into().expect("four lanes")
+}
+
+/// Writes back a group of four features after its update: the parameters at `p[po..]`, and at
+/// `state[so..]` a cleared gradient and the new moments (`[grad; F], [m; F], [v; F]`).
+#[inline(always)]
+fn store_group(
+    p: &mut [f32],
+    state: &mut [f32],
+    po: usize,
+    so: usize,
+    f: usize,
+    [pv, m, v]: [[f32; 4]; 3],
+) {
+    p[po..po + 4].copy_from_slice(&pv);
+    state[so..so + 4].fill(0.0);
+    state[so + f..so + f + 4].copy_from_slice(&m);
+    state[so + 2 * f..so + 2 * f + 4].copy_from_slice(&v);
 }

@@ -81,13 +81,13 @@ impl ChunkMlps {
         let vin = net.shape.vdep_in();
         let nl = live.len();
         let mut vdep = vec![tiled(nl, vin)];
-        let mut d_enc = vec![0.0f32; vin - nf];
+        let mut dir_enc = vec![0.0f32; vin - nf];
         for (li, &(j, dir)) in live.iter().enumerate() {
             for c in 0..nf {
                 vdep[0][at(vin, li, c)] = spatial[ns][at(so, j, 4 + c)];
             }
-            encode_dir(dir, net.shape.viewdir_pos_freq, &mut d_enc);
-            for (c, &e) in d_enc.iter().enumerate() {
+            encode_dir(dir, net.shape.viewdir_pos_freq, &mut dir_enc);
+            for (c, &e) in dir_enc.iter().enumerate() {
                 vdep[0][at(vin, li, nf + c)] = e;
             }
         }
