@@ -4,7 +4,9 @@
 //! SEMANTICS.md sections 5-7's outputs against per-sample targets, the hand-written backward
 //! and the hash grid's scatter-add into a gradient table) then `adam_step` (dense Adam for the
 //! MLPs, lazy Adam for the table: only the rows the batch touched move, with the global step's
-//! bias correction, as TensorFlow's LazyAdam and instant-ngp do). A wgpu implementation goes
+//! bias correction, as TensorFlow's LazyAdam and instant-ngp do). On the CPU the scatter of a
+//! level runs inside `adam_step`, just before the level's update, so the rows it wrote are
+//! still in cache (`CpuKernels::table_grad` scatters first when a test reads the gradient). A wgpu implementation goes
 //! beside [`CpuKernels`] as another `TrainKernels` (in a `kernels_wgpu` module behind a
 //! feature): it would keep the table, the Adam moments and the gradient table on the device
 //! and read back only [`StepStats`] and, at export, the parameters.
@@ -24,7 +26,7 @@ use rayon::prelude::*;
 use nerf_asset_core::reference::sigmoid;
 
 use nerf_asset::avx2::{self, Avx2Work};
-use nerf_asset::corners::{prefetch, CornerLanes, LANES};
+use nerf_asset::corners::{prefetch, CornerLanes, GridLevel, LANES};
 
 use crate::net::Network;
 
@@ -204,6 +206,10 @@ pub struct CpuKernels {
     /// Per level: the rows (relative to the level) the current batch touched.
     touched: Vec<RowSet>,
     d_enc: Vec<f32>,
+    /// The warped points of the batch whose encoding gradient `d_enc` still awaits its scatter:
+    /// `adam_step` scatters each level just before it updates it, so the level's state lines
+    /// are still in cache for the update.
+    pending: Option<Vec<Vec3>>,
     step: u32,
 }
 
@@ -224,10 +230,6 @@ impl RowSet {
     #[inline(always)]
     fn mark(&mut self, row: usize) {
         self.words[row / 64] |= 1 << (row % 64);
-    }
-
-    fn len(&self) -> usize {
-        self.words.iter().map(|w| w.count_ones() as usize).sum()
     }
 
     /// Moves the rows into `out` in ascending order and empties the set.
@@ -317,6 +319,7 @@ impl CpuKernels {
             table_state: TableState::new(rows, net.shape.features),
             touched: vec![RowSet::new(net.shape.table_size); net.shape.levels],
             d_enc: Vec::new(),
+            pending: None,
             step: 0,
         }
     }
@@ -328,66 +331,38 @@ impl CpuKernels {
     }
 
     /// The table gradient of the last `forward_backward`, laid out as `Network::table` (a
-    /// copy: the kernels keep it interleaved with the moments).
-    pub fn table_grad(&self) -> Vec<f32> {
+    /// copy: the kernels keep it interleaved with the moments). Scatters a pending gradient
+    /// first (`adam_step` then only updates).
+    pub fn table_grad(&mut self, net: &Network) -> Vec<f32> {
+        self.flush_scatter(net);
         self.table_state.grad()
     }
 
-    /// The encoding's scatter-add of `self.d_enc` (one row per point) into the table
-    /// gradient, one level per task, each in sample order; marks the touched rows. Corners
-    /// come [`LANES`] points at a time from the CPU encoder's kernel, and a batch's state rows
-    /// are prefetched before its adds (the same adds in the same order as one point at a time).
-    pub(crate) fn scatter(&mut self, net: &Network, points: &[Vec3]) {
+    /// Leaves `self.d_enc` (one row per point) to be scattered into the table gradient by
+    /// the next `adam_step` (or `table_grad`). A backward pass calls [`Self::flush_scatter`]
+    /// before it overwrites `d_enc`, so two passes before one update add up.
+    pub(crate) fn defer_scatter(&mut self, net: &Network, points: &[Vec3]) {
+        debug_assert!(self.pending.is_none(), "flushed before d_enc was written");
         self.step += 1;
-        let t = net.shape.table_size;
-        let f = net.shape.features;
-        let e_len = net.shape.encoded_len();
+        self.pending = Some(points.iter().map(|&p| net.unit(p)).collect());
+    }
+
+    /// Scatters a pending gradient into the table gradient, one level per task.
+    pub(crate) fn flush_scatter(&mut self, net: &Network) {
+        let Some(units) = self.pending.take() else {
+            return;
+        };
         let stride = self.table_state.stride;
         let d_enc = &self.d_enc;
-        let units: Vec<Vec3> = points.iter().map(|&p| net.unit(p)).collect();
         self.table_state
             .floats_mut()
-            .par_chunks_mut(t * stride)
+            .par_chunks_mut(net.shape.table_size * stride)
             .zip(self.touched.par_iter_mut())
             .enumerate()
             .for_each(|(l, (state, touched))| {
-                let level = net.grid_level(l);
-                let mut lanes = CornerLanes::new();
-                let grad = |i: usize| &d_enc[i * e_len + l * f..i * e_len + (l + 1) * f];
-                for (block, us) in units.chunks(LANES).enumerate() {
-                    lanes.compute(&level, us);
-                    let first = block * LANES;
-                    if level.worth_prefetching() {
-                        for s in 0..us.len() {
-                            if grad(first + s).iter().any(|&x| x != 0.0) {
-                                for b in 0..8 {
-                                    prefetch(state, lanes.row(s, b) as usize * stride);
-                                }
-                            }
-                        }
-                    }
-                    for s in 0..us.len() {
-                        let g = grad(first + s);
-                        if g.iter().all(|&x| x == 0.0) {
-                            continue;
-                        }
-                        for b in 0..8 {
-                            let r = lanes.row(s, b) as usize;
-                            let w = lanes.weight(s, b);
-                            touched.mark(r);
-                            let gr = &mut state[r * stride..r * stride + f];
-                            for k in 0..f {
-                                gr[k] += w * g[k];
-                            }
-                        }
-                    }
-                }
+                let scatter = Scatter::new(net, &units, d_enc);
+                scatter.level(l, &net.grid_level(l), state, stride, touched)
             });
-    }
-
-    /// Rows touched by the last batch, in total.
-    pub fn touched_rows(&self) -> usize {
-        self.touched.iter().map(RowSet::len).sum()
     }
 }
 
@@ -573,6 +548,7 @@ impl TrainKernels for CpuKernels {
         batch: &Batch,
         weights: &LossWeights,
     ) -> StepStats {
+        self.flush_scatter(net);
         let n = batch.len();
         let e_len = net.shape.encoded_len();
         self.d_enc.resize(n * e_len, 0.0);
@@ -610,7 +586,7 @@ impl TrainKernels for CpuKernels {
         }
         stats.loss *= inv_n as f64;
 
-        self.scatter(net, &batch.points);
+        self.defer_scatter(net, &batch.points);
         stats
     }
 
@@ -649,19 +625,28 @@ impl TrainKernels for CpuKernels {
                 off += 1;
             }
         }
-        // Lazy Adam over the rows the batch touched, one level per task, in row order (the
-        // rows' updates are independent, so the order changes no bits), each batch of rows
-        // prefetched while the batch before it is updated: they miss the cache otherwise (the
-        // table and its state are 320 MiB at the default sizes).
+        // Lazy Adam over the rows the batch touched, one level per task: the level's pending
+        // scatter, then its update in row order (the rows' updates are independent, so the
+        // order changes no bits), each batch of rows prefetched while the batch before it is
+        // updated: they miss the cache otherwise (the table and its state are 320 MiB at the
+        // default sizes); scattered just before, the level's state lines are mostly still in
+        // cache.
         let tsz = net.shape.table_size;
         let f = net.shape.features;
         let stride = self.table_state.stride;
         let adam = AdamStep { lr, ..step };
+        let pending = self.pending.take();
+        let scatter = pending.as_ref().map(|u| Scatter::new(net, u, &self.d_enc));
+        let levels: Vec<GridLevel> = (0..net.shape.levels).map(|l| net.grid_level(l)).collect();
         net.table
             .par_chunks_mut(tsz * f)
             .zip(self.table_state.floats_mut().par_chunks_mut(tsz * stride))
             .zip(self.touched.par_iter_mut())
-            .for_each(|((params, state), touched)| {
+            .enumerate()
+            .for_each(|(l, ((params, state), touched))| {
+                if let Some(scatter) = &scatter {
+                    scatter.level(l, &levels[l], state, stride, touched);
+                }
                 avx2::run(AdamLevel {
                     adam: &adam,
                     params,
@@ -671,6 +656,71 @@ impl TrainKernels for CpuKernels {
                     stride,
                 })
             });
+    }
+}
+
+/// The encoding's scatter-add of `d_enc` (one row per point) into the table gradient, a level
+/// at a time: [`Scatter::level`] adds level `l` into its `state` in sample order and marks the
+/// touched rows. Corners come [`LANES`]
+/// points at a time from the CPU encoder's kernel, and a batch's state rows are prefetched
+/// before its adds (the same adds in the same order as one point at a time).
+struct Scatter<'a> {
+    /// The batch's warped points.
+    units: &'a [Vec3],
+    d_enc: &'a [f32],
+    features: usize,
+    encoded_len: usize,
+}
+
+impl Scatter<'_> {
+    fn new<'a>(net: &Network, units: &'a [Vec3], d_enc: &'a [f32]) -> Scatter<'a> {
+        Scatter {
+            units,
+            d_enc,
+            features: net.shape.features,
+            encoded_len: net.shape.encoded_len(),
+        }
+    }
+
+    fn level(
+        &self,
+        l: usize,
+        level: &GridLevel,
+        state: &mut [f32],
+        stride: usize,
+        touched: &mut RowSet,
+    ) {
+        let (f, e_len, d_enc, units) = (self.features, self.encoded_len, self.d_enc, self.units);
+        let mut lanes = CornerLanes::new();
+        let grad = |i: usize| &d_enc[i * e_len + l * f..i * e_len + (l + 1) * f];
+        for (block, us) in units.chunks(LANES).enumerate() {
+            lanes.compute(level, us);
+            let first = block * LANES;
+            if level.worth_prefetching() {
+                for s in 0..us.len() {
+                    if grad(first + s).iter().any(|&x| x != 0.0) {
+                        for b in 0..8 {
+                            prefetch(state, lanes.row(s, b) as usize * stride);
+                        }
+                    }
+                }
+            }
+            for s in 0..us.len() {
+                let g = grad(first + s);
+                if g.iter().all(|&x| x == 0.0) {
+                    continue;
+                }
+                for b in 0..8 {
+                    let r = lanes.row(s, b) as usize;
+                    let w = lanes.weight(s, b);
+                    touched.mark(r);
+                    let gr = &mut state[r * stride..r * stride + f];
+                    for k in 0..f {
+                        gr[k] += w * g[k];
+                    }
+                }
+            }
+        }
     }
 }
 

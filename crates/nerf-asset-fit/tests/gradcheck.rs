@@ -186,7 +186,7 @@ fn check_network(frozen: bool, hidden: usize) {
         off += nw + nb;
     }
     // The encoding: every table value, touched or not.
-    let tg = k.table_grad().to_vec();
+    let tg = k.table_grad(&net).to_vec();
     let mut touched = 0;
     for j in 0..net.table.len() {
         let num = fd(&net, &b, &|n: &mut Network| &mut n.table[j]);
@@ -223,7 +223,7 @@ fn lazy_adam_moves_only_touched_rows_and_frozen_vdep_stays() {
     let b = batch(3);
     let mut k = CpuKernels::new(&net);
     k.forward_backward(&net, &b, &W);
-    let tg = k.table_grad().to_vec();
+    let tg = k.table_grad(&net).to_vec();
     k.adam_step(&mut net, &Default::default(), 1e-2);
     let f = net.shape.features;
     for r in 0..net.table.len() / f {
@@ -237,7 +237,7 @@ fn lazy_adam_moves_only_touched_rows_and_frozen_vdep_stays() {
     assert_eq!(net.vdep, before.vdep, "the frozen vdep MLP must not move");
     assert_ne!(net.spatial, before.spatial);
     assert!(
-        k.table_grad().iter().all(|&g| g == 0.0),
+        k.table_grad(&net).iter().all(|&g| g == 0.0),
         "gradients cleared"
     );
 }
@@ -257,7 +257,7 @@ fn lazy_adam_rows_are_the_textbook_update() {
         for t in 1..=3 {
             let b = batch(100 + t);
             k.forward_backward(&net, &b, &W);
-            let g = k.table_grad().to_vec();
+            let g = k.table_grad(&net).to_vec();
             let (bc1, bc2) = (
                 1.0 - cfg.beta1.powi(t as i32),
                 1.0 - cfg.beta2.powi(t as i32),
@@ -307,4 +307,56 @@ fn a_step_is_the_same_bits_on_one_or_two_threads() {
     assert_eq!(la, lb);
     assert!(a == b, "parameters differ between 1 and 2 threads");
     assert!(la[2] < la[0], "three steps lower the loss: {la:?}");
+}
+
+/// `adam_step` scatters each level just before it updates it; reading the gradient first
+/// (`table_grad` scatters it all) and two backward passes before one update must give the
+/// same bits.
+#[test]
+fn the_update_scatters_as_the_gradient_reads() {
+    let run = |read_first: bool, passes: usize| {
+        let mut net = tiny(false);
+        let mut k = CpuKernels::new(&net);
+        for t in 0..3 {
+            for p in 0..passes {
+                k.forward_backward(&net, &batch(200 + 10 * t + p), &W);
+            }
+            if read_first {
+                assert!(k.table_grad(&net).iter().any(|&g| g != 0.0));
+            }
+            k.adam_step(&mut net, &Default::default(), 1e-2);
+        }
+        net
+    };
+    for passes in [1, 2] {
+        let (fused, read) = (run(false, passes), run(true, passes));
+        assert!(
+            fused == read,
+            "{passes} passes a step: the fused update differs"
+        );
+    }
+    // Two passes before one update add their gradients.
+    let net = tiny(false);
+    let grad = |batches: &[Batch]| {
+        let mut k = CpuKernels::new(&net);
+        for b in batches {
+            k.forward_backward(&net, b, &W);
+        }
+        k.table_grad(&net)
+    };
+    let (b1, b2) = (batch(200), batch(201));
+    let (g1, g2) = (
+        grad(std::slice::from_ref(&b1)),
+        grad(std::slice::from_ref(&b2)),
+    );
+    let both = grad(&[b1, b2]);
+    // Not bit-equal: the two-pass sum adds the second pass's terms one by one onto the
+    // first's total; a lost or misapplied pass is off by about a whole pass's gradient.
+    for (j, ((a, b), ab)) in g1.iter().zip(&g2).zip(&both).enumerate() {
+        assert!(
+            (a + b - ab).abs() <= 1e-3 * (a.abs() + b.abs()) + 1e-12,
+            "value {j}: {a} + {b} != {ab}"
+        );
+    }
+    assert!(g1.iter().zip(&g2).any(|(a, b)| *a != 0.0 && *b != 0.0));
 }

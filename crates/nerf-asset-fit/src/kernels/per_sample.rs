@@ -124,6 +124,7 @@ impl CpuKernels {
             dirs.len() == n && grads.len() == n,
             "one direction and gradient per point"
         );
+        self.flush_scatter(net);
         let e_len = net.shape.encoded_len();
         self.d_enc.resize(n * e_len, 0.0);
         let offsets = layer_offsets(net);
@@ -150,6 +151,6 @@ impl CpuKernels {
                 *a += b;
             }
         }
-        self.scatter(net, points);
+        self.defer_scatter(net, points);
     }
 }
