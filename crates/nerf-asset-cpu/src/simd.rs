@@ -170,6 +170,79 @@ pub(crate) fn layer64_fma<const FMA: bool>(
     false
 }
 
+/// An 8-lane comparison for [`lane_mask`].
+#[derive(Clone, Copy)]
+pub(crate) enum Cmp {
+    Lt,
+    Le,
+    Gt,
+    /// `!=`: true where either side is NaN, as Rust's `!=`.
+    Ne,
+}
+
+/// Bit `l` set where `a[l] cmp b[l]` holds, with Rust's comparison semantics (`<`, `<=`, `>`
+/// false and `!=` true where a side is NaN). With `AVX` (set only in code inlined into
+/// [`with_avx2`]'s AVX2 function) one compare and one `vmovmskps`; otherwise a lane loop
+/// (the compiler does not turn such loops into a movemask, so a lane march written with
+/// per-lane `bool`s branched per lane).
+#[inline(always)]
+pub(crate) fn lane_mask<const AVX: bool>(a: &[f32; 8], cmp: Cmp, b: &[f32; 8]) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if AVX {
+        use std::arch::x86_64::*;
+        // SAFETY: `AVX` is true only when this is inlined into `with_avx2`'s function,
+        // compiled with AVX2 and called only after `fma_available` detected it; the loads
+        // read two 8-float arrays.
+        return unsafe {
+            let (a, b) = (_mm256_loadu_ps(a.as_ptr()), _mm256_loadu_ps(b.as_ptr()));
+            let m = match cmp {
+                Cmp::Lt => _mm256_cmp_ps::<_CMP_LT_OQ>(a, b),
+                Cmp::Le => _mm256_cmp_ps::<_CMP_LE_OQ>(a, b),
+                Cmp::Gt => _mm256_cmp_ps::<_CMP_GT_OQ>(a, b),
+                Cmp::Ne => _mm256_cmp_ps::<_CMP_NEQ_UQ>(a, b),
+            };
+            _mm256_movemask_ps(m) as u32
+        };
+    }
+    let mut m = 0;
+    for l in 0..8 {
+        let holds = match cmp {
+            Cmp::Lt => a[l] < b[l],
+            Cmp::Le => a[l] <= b[l],
+            Cmp::Gt => a[l] > b[l],
+            Cmp::Ne => a[l] != b[l],
+        };
+        m |= (holds as u32) << l;
+    }
+    m
+}
+
+/// Per lane `l`, `a[l]` where bit `l` of `mask` is set, else `b[l]` (one blend with `AVX`,
+/// as [`lane_mask`]).
+#[inline(always)]
+pub(crate) fn lane_select<const AVX: bool>(mask: u32, a: &[f32; 8], b: &[f32; 8]) -> [f32; 8] {
+    #[cfg(target_arch = "x86_64")]
+    if AVX {
+        use std::arch::x86_64::*;
+        let mut out = [0.0f32; 8];
+        // SAFETY: as in `lane_mask` (AVX2 for the integer compare); the loads and the store
+        // touch three 8-float arrays.
+        unsafe {
+            let bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+            let m =
+                _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(mask as i32), bits), bits);
+            let v = _mm256_blendv_ps(
+                _mm256_loadu_ps(b.as_ptr()),
+                _mm256_loadu_ps(a.as_ptr()),
+                _mm256_castsi256_ps(m),
+            );
+            _mm256_storeu_ps(out.as_mut_ptr(), v);
+        }
+        return out;
+    }
+    std::array::from_fn(|l| if mask >> l & 1 == 1 { a[l] } else { b[l] })
+}
+
 /// Work for [`with_avx2`]: its `run` must be `#[inline(always)]`, so that it (and the
 /// `#[inline(always)]` code it calls) is compiled into `with_avx2`'s AVX2 function. A closure
 /// would not do: LLVM may decline to inline its `call_once` (it did once the march grew), and

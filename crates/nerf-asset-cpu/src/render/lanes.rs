@@ -7,7 +7,10 @@
 //! [`crate::simd::with_avx2`]; SSE2 otherwise). Each lane performs the same IEEE operations in
 //! the same order as the scalar [`super::step`] (no fused multiply-add anywhere), so the steps,
 //! samples, counters and pixels are bit-identical to it: only the bookkeeping differs. What
-//! lanes do rarely (a new grid cell's corner values, a sample, the end of a ray) is scalar.
+//! lanes do rarely (a new grid cell's corner values, a sample, the end of a ray) is scalar,
+//! and only for the lanes that do it: the per-lane conditions are bit masks (one compare and
+//! one movemask each with AVX, [`crate::simd::lane_mask`]). Written as per-lane `bool`s, the
+//! compiler branched on every lane for every condition: the demo torus rendered a fifth slower.
 //!
 //! Rounds work as in [`super::march_group`]: each live ray is taken to its next sample once
 //! per round; a lane whose ray reaches a sample or ends takes the next ray of the round.
@@ -18,6 +21,7 @@ use nerf_asset_core::{GridAlign, RenderStats, SkipBlocks};
 
 use super::{end_round, evaluate, start_rounds, Job, Ray, Scratch};
 use crate::batch::LANES;
+use crate::simd::{lane_mask, lane_select, Cmp};
 
 /// Rays marched side by side: one AVX2 register of f32.
 const W: usize = 8;
@@ -57,14 +61,14 @@ impl Axes {
     /// Flat index of lane `l`'s lower node.
     #[inline(always)]
     fn base(&self, lo: &[[f32; W]; 3], l: usize) -> usize {
-        (0..3).map(|a| lo[a][l] as usize * self.stride[a]).sum()
+        (0..3).map(|a| node_of(lo[a][l]) * self.stride[a]).sum()
     }
 
     /// The q of the 8 nodes of lane `l`'s cell (lower nodes `lo`) in corner order, as
     /// `GridGeometry::corner_qs` reads them (the upper node clamped to N - 1).
     #[inline(always)]
     fn corner_qs(&self, data: &[u8], lo: &[[f32; W]; 3], l: usize) -> [u8; 8] {
-        let node = [0, 1, 2].map(|a| lo[a][l] as usize);
+        let node = [0, 1, 2].map(|a| node_of(lo[a][l]));
         let base = self.base(lo, l);
         let up = [0, 1, 2].map(|a| {
             if node[a] < self.last[a] {
@@ -99,6 +103,14 @@ impl Axes {
     }
 }
 
+/// A lower node held as f32 (a whole number in `[0, N - 1]`) as an index: through `i32`,
+/// which x86 converts in one instruction (`as usize` saturates, a dozen; the profile of the
+/// demo torus put a twentieth of the render on that line).
+#[inline(always)]
+fn node_of(v: f32) -> usize {
+    v as i32 as usize
+}
+
 /// The node one step along axis `a` from the origin.
 fn unit_step(a: usize) -> [usize; 3] {
     let mut n = [0; 3];
@@ -118,11 +130,20 @@ fn truncate<const AVX: bool>(v: f32) -> f32 {
     }
 }
 
-/// Whether any axis of a lane's lower node differs from the one it looked up last.
+/// The lanes whose lower node differs on any axis from the one they looked up last.
 #[inline(always)]
-fn moved_cell(lo: &[[f32; W]; 3], seen: &[[f32; W]; 3], l: usize) -> bool {
-    // `|` rather than `||`: one branch per lane (the caller's), not one per axis.
-    (lo[0][l] != seen[0][l]) | (lo[1][l] != seen[1][l]) | (lo[2][l] != seen[2][l])
+fn moved_cells<const AVX: bool>(lo: &[[f32; W]; 3], seen: &[[f32; W]; 3]) -> u32 {
+    lane_mask::<AVX>(&lo[0], Cmp::Ne, &seen[0])
+        | lane_mask::<AVX>(&lo[1], Cmp::Ne, &seen[1])
+        | lane_mask::<AVX>(&lo[2], Cmp::Ne, &seen[2])
+}
+
+/// The lowest lane of `mask`, cleared from it.
+#[inline(always)]
+fn take_lane(mask: &mut u32) -> usize {
+    let l = mask.trailing_zeros() as usize;
+    *mask &= *mask - 1;
+    l
 }
 
 /// The rays in the lanes and what each has looked up.
@@ -137,7 +158,8 @@ struct Lanes {
     /// Corner values `q / 255` of the lane's distance cell, corner-major.
     dist_units: [[f32; W]; 8],
     occ_lo: [[f32; W]; 3],
-    occ: [bool; W],
+    /// Bit `l`: lane `l`'s density cell is occupied.
+    occ: u32,
 }
 
 impl Lanes {
@@ -158,7 +180,7 @@ impl Lanes {
         for b in 0..8 {
             self.dist_units[b][l] = ray.dist_units[b];
         }
-        self.occ[l] = ray.occ;
+        self.occ = self.occ & !(1 << l) | (ray.occ as u32) << l;
     }
 
     /// Keeps lane `l`'s cells in its ray for the ray's next round.
@@ -170,7 +192,7 @@ impl Lanes {
         for b in 0..8 {
             ray.dist_units[b] = self.dist_units[b][l];
         }
-        ray.occ = self.occ[l];
+        ray.occ = self.occ >> l & 1 == 1;
     }
 }
 
@@ -234,7 +256,7 @@ pub(super) fn march_group<const AVX: bool>(
         dist_lo: [[NO_NODE; W]; 3],
         dist_units: [[0.0; W]; 8],
         occ_lo: [[NO_NODE; W]; 3],
-        occ: [false; W],
+        occ: 0,
     };
     let mut u = [[0.0f32; W]; 3];
     let mut p = [[0.0f32; W]; 3];
@@ -246,25 +268,20 @@ pub(super) fn march_group<const AVX: bool>(
     while !scr.active.is_empty() {
         let mut nl = 0;
         let mut next = 0;
+        // Lane masks: bit `l` is lane `l`. `live`: the lane has a ray.
+        let mut live = 0u32;
         for l in 0..W {
             lanes.ray[l] = FREE;
             if next < scr.active.len() {
                 let r = scr.active[next];
                 lanes.load(l, r, scr);
+                live |= 1 << l;
                 next += 1;
             }
         }
-        loop {
-            let mut live = [false; W];
-            let mut inside = [false; W];
-            for l in 0..W {
-                live[l] = lanes.ray[l] != FREE;
-                // Also false when either is NaN: such a ray ends too.
-                inside[l] = live[l] && lanes.t[l] < lanes.t1[l];
-            }
-            if !live.iter().any(|&v| v) {
-                break;
-            }
+        while live != 0 {
+            // Also false when either is NaN: such a ray ends too.
+            let inside = live & lane_mask::<AVX>(&lanes.t, Cmp::Lt, &lanes.t1);
             // Sample point and unit coordinate (`sample_point`, `GridGeometry::unit`).
             for a in 0..3 {
                 for l in 0..W {
@@ -273,21 +290,22 @@ pub(super) fn march_group<const AVX: bool>(
                 }
             }
             // Distance skip: the trilinear distance and the jump.
-            let mut jump = [false; W];
+            let mut jump = 0u32;
             let mut t_jump = [0.0f32; W];
             if dist_on {
                 dist_axes.locate::<AVX>(&u, &mut lo, &mut frac);
-                for l in 0..W {
-                    if inside[l] && moved_cell(&lo, &lanes.dist_lo, l) {
-                        for a in 0..3 {
-                            lanes.dist_lo[a][l] = lo[a][l];
-                        }
-                        let units = unit_values(&dist_axes.corner_qs(&c.distance.data, &lo, l));
-                        for (b, v) in units.into_iter().enumerate() {
-                            lanes.dist_units[b][l] = v;
-                        }
+                let mut moved = inside & moved_cells::<AVX>(&lo, &lanes.dist_lo);
+                while moved != 0 {
+                    let l = take_lane(&mut moved);
+                    for a in 0..3 {
+                        lanes.dist_lo[a][l] = lo[a][l];
+                    }
+                    let qs = dist_axes.corner_qs(&c.distance.data, &lo, l);
+                    for (b, v) in unit_values(&qs).into_iter().enumerate() {
+                        lanes.dist_units[b][l] = v;
                     }
                 }
+                let mut s = [0.0f32; W];
                 for l in 0..W {
                     let (fx, fy, fz) = (frac[0][l], frac[1][l], frac[2][l]);
                     let px = [1.0 - fx, fx];
@@ -297,62 +315,57 @@ pub(super) fn march_group<const AVX: bool>(
                     for b in 0..8 {
                         acc += px[b & 1] * py[b >> 1 & 1] * pz[b >> 2 & 1] * lanes.dist_units[b][l];
                     }
-                    let s = dist_max * (acc * acc);
-                    jump[l] = inside[l] && s > jump_above;
-                    t_jump[l] = lanes.t[l] + floor_non_negative::<AVX>((s - m_spacing) / dt) * dt;
+                    s[l] = dist_max * (acc * acc);
+                    t_jump[l] =
+                        lanes.t[l] + floor_non_negative::<AVX>((s[l] - m_spacing) / dt) * dt;
                 }
+                jump = inside & lane_mask::<AVX>(&s, Cmp::Gt, &[jump_above; W]);
             }
             // Occupancy skip, for the lanes that did not jump.
-            let mut skip = [false; W];
+            let mut skip = 0u32;
             if occ_on {
                 occ_axes.locate::<AVX>(&u, &mut lo, &mut frac);
-                for l in 0..W {
-                    if inside[l] && !jump[l] && moved_cell(&lo, &lanes.occ_lo, l) {
-                        for a in 0..3 {
-                            lanes.occ_lo[a][l] = lo[a][l];
-                        }
-                        let node = [0, 1, 2].map(|a| lo[a][l] as usize);
-                        let max_q = || {
-                            occ_axes
-                                .corner_qs(&c.density.data, &lo, l)
-                                .into_iter()
-                                .max()
-                        };
-                        lanes.occ[l] = !job
-                            .blocks
-                            .is_some_and(|bl| bl.is_empty(SkipBlocks::block_of(node)))
-                            && occupied(max_q().unwrap_or(0), c.q_tau);
+                let mut moved = inside & !jump & moved_cells::<AVX>(&lo, &lanes.occ_lo);
+                while moved != 0 {
+                    let l = take_lane(&mut moved);
+                    for a in 0..3 {
+                        lanes.occ_lo[a][l] = lo[a][l];
                     }
+                    let node = [0, 1, 2].map(|a| node_of(lo[a][l]));
+                    let max_q = || {
+                        occ_axes
+                            .corner_qs(&c.density.data, &lo, l)
+                            .into_iter()
+                            .max()
+                    };
+                    let occupied_cell = !job
+                        .blocks
+                        .is_some_and(|bl| bl.is_empty(SkipBlocks::block_of(node)))
+                        && occupied(max_q().unwrap_or(0), c.q_tau);
+                    lanes.occ = lanes.occ & !(1 << l) | (occupied_cell as u32) << l;
                 }
-                for l in 0..W {
-                    skip[l] = inside[l] && !jump[l] && !lanes.occ[l];
-                }
+                skip = inside & !jump & !lanes.occ;
             }
-            // Advance the skipping lanes; note the lanes with an event.
-            let mut event = [false; W];
-            let mut stuck = [false; W];
+            // Advance the skipping lanes.
+            let mut stepped = [0.0f32; W];
             for l in 0..W {
-                let t = lanes.t[l];
-                let moved = if jump[l] { t_jump[l] } else { t + dt };
-                let skipped = jump[l] || skip[l];
-                // A step too small to change `t` in f32 ends the ray (as `step` does).
-                stuck[l] = skipped && moved <= t;
-                let advanced = skipped && !stuck[l];
-                if advanced {
-                    lanes.t[l] = moved;
-                }
-                // Anything but a skip ends the lane's turn: a sample, or the ray's end.
-                event[l] = live[l] && !advanced;
-                steps += inside[l] as u64;
-                jumps += jump[l] as u64;
-                skips += skip[l] as u64;
+                stepped[l] = lanes.t[l] + dt;
             }
-            for l in 0..W {
-                if !event[l] {
-                    continue;
-                }
+            let moved = lane_select::<AVX>(jump, &t_jump, &stepped);
+            let skipped = jump | skip;
+            // A step too small to change `t` in f32 ends the ray (as `step` does).
+            let stuck = skipped & lane_mask::<AVX>(&moved, Cmp::Le, &lanes.t);
+            let advanced = skipped & !stuck;
+            lanes.t = lane_select::<AVX>(advanced, &moved, &lanes.t);
+            steps += inside.count_ones() as u64;
+            jumps += jump.count_ones() as u64;
+            skips += skip.count_ones() as u64;
+            // Anything but a skip ends the lane's turn: a sample, or the ray's end.
+            let mut event = live & !advanced;
+            while event != 0 {
+                let l = take_lane(&mut event);
                 let r = lanes.ray[l];
-                if inside[l] && !stuck[l] {
+                if (inside & !stuck) >> l & 1 == 1 {
                     // A sample to evaluate at this point.
                     let ray = &mut scr.rays[r as usize];
                     ray.t = lanes.t[l];
@@ -369,9 +382,11 @@ pub(super) fn march_group<const AVX: bool>(
                 }
                 // This ray is through for the round: the lane takes the next one.
                 lanes.ray[l] = FREE;
+                live &= !(1 << l);
                 if next < scr.active.len() {
                     let r = scr.active[next];
                     lanes.load(l, r, scr);
+                    live |= 1 << l;
                     next += 1;
                 }
             }
