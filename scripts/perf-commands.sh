@@ -9,6 +9,7 @@
 #
 #   scripts/perf-commands.sh            # builds the release CLI and the assets if missing
 #   RUNS=11 scripts/perf-commands.sh
+#   BIN=/tmp/old/nerf-asset scripts/perf-commands.sh   # a saved CLI (no build): A/B runs
 #
 # Assets (written once under target/perf, ~37 and ~128 MiB):
 #   nerf-asset synth sphere --full -o target/perf/sphere-full.gltf
@@ -16,8 +17,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-7}
-BIN=target/release/nerf-asset
-cargo build --release -q
+if [ -z "${BIN:-}" ]; then
+  BIN=target/release/nerf-asset
+  cargo build --release -q
+fi
 mkdir -p target/perf
 [ -f target/perf/sphere-full.gltf ] || $BIN synth sphere --full -o target/perf/sphere-full.gltf
 [ -f target/perf/full.gltf ] || $BIN synth random --full -o target/perf/full.gltf
