@@ -25,8 +25,6 @@ use crate::simd::{lane_mask, lane_select, Cmp};
 
 /// Rays marched side by side: one AVX2 register of f32.
 const W: usize = 8;
-/// A lane without a ray.
-const FREE: u32 = u32::MAX;
 /// A lower node no cell has: the lane must look its cell up.
 pub(super) const NO_NODE: f32 = -1.0;
 
@@ -146,7 +144,8 @@ fn take_lane(mask: &mut u32) -> usize {
     l
 }
 
-/// The rays in the lanes and what each has looked up.
+/// The rays in the lanes and what each has looked up (a lane's entries mean something only
+/// while the march's `live` mask has its bit).
 struct Lanes {
     ray: [u32; W],
     o: [[f32; W]; 3],
@@ -248,7 +247,7 @@ pub(super) fn march_group<const AVX: bool>(
     let jump_above = m_spacing + dt;
 
     let mut lanes = Lanes {
-        ray: [FREE; W],
+        ray: [0; W],
         o: [[0.0; W]; 3],
         d: [[0.0; W]; 3],
         t: [0.0; W],
@@ -271,7 +270,6 @@ pub(super) fn march_group<const AVX: bool>(
         // Lane masks: bit `l` is lane `l`. `live`: the lane has a ray.
         let mut live = 0u32;
         for l in 0..W {
-            lanes.ray[l] = FREE;
             if next < scr.active.len() {
                 let r = scr.active[next];
                 lanes.load(l, r, scr);
@@ -381,7 +379,6 @@ pub(super) fn march_group<const AVX: bool>(
                     scr.rays[r as usize].done = true;
                 }
                 // This ray is through for the round: the lane takes the next one.
-                lanes.ray[l] = FREE;
                 live &= !(1 << l);
                 if next < scr.active.len() {
                     let r = scr.active[next];
