@@ -328,3 +328,68 @@ dispatch!(
     /// View-dependent MLP (`batch.z` -> `batch.v`).
     vdep => vdep_generic(m: &CpuModel, batch: &mut Batch)
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CMPS: [Cmp; 4] = [Cmp::Lt, Cmp::Le, Cmp::Gt, Cmp::Ne];
+
+    /// Every comparison's mask and a select under each mask, from one instantiation.
+    struct Masks {
+        a: [f32; 8],
+        b: [f32; 8],
+    }
+
+    fn masks<const AVX: bool>(a: &[f32; 8], b: &[f32; 8]) -> ([u32; 4], [[u32; 8]; 4]) {
+        let m = CMPS.map(|c| lane_mask::<AVX>(a, c, b));
+        let sel = m.map(|m| lane_select::<AVX>(m, a, b).map(f32::to_bits));
+        (m, sel)
+    }
+
+    impl Avx2Work for Masks {
+        type Output = ([u32; 4], [[u32; 8]; 4]);
+        #[inline(always)]
+        fn run(self) -> Self::Output {
+            masks::<true>(&self.a, &self.b)
+        }
+    }
+
+    /// The AVX2 masks and blends are the generic ones, which are Rust's comparisons lane by
+    /// lane: NaN on either side, signed zeros and infinities included.
+    #[test]
+    fn lane_masks_are_rusts_comparisons_on_both_paths() {
+        let a = [1.0, f32::NAN, 0.0, -0.0, f32::INFINITY, 2.0, -3.0, f32::NAN];
+        let b = [
+            2.0,
+            1.0,
+            -0.0,
+            0.0,
+            f32::INFINITY,
+            f32::NAN,
+            -3.0,
+            f32::NEG_INFINITY,
+        ];
+        let (m, sel) = masks::<false>(&a, &b);
+        for (c, &mask) in CMPS.iter().zip(&m) {
+            for l in 0..8 {
+                let holds = match c {
+                    Cmp::Lt => a[l] < b[l],
+                    Cmp::Le => a[l] <= b[l],
+                    Cmp::Gt => a[l] > b[l],
+                    Cmp::Ne => a[l] != b[l],
+                };
+                assert_eq!(mask >> l & 1 == 1, holds, "lane {l}");
+            }
+        }
+        for (mask, sel) in m.iter().zip(&sel) {
+            for l in 0..8 {
+                let want = if mask >> l & 1 == 1 { a[l] } else { b[l] };
+                assert_eq!(sel[l], want.to_bits(), "lane {l}");
+            }
+        }
+        if fma_available() {
+            assert_eq!(with_avx2(Masks { a, b }), (m, sel));
+        }
+    }
+}

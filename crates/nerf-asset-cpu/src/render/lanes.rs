@@ -136,6 +136,12 @@ fn moved_cells<const AVX: bool>(lo: &[[f32; W]; 3], seen: &[[f32; W]; 3]) -> u32
         | lane_mask::<AVX>(&lo[2], Cmp::Ne, &seen[2])
 }
 
+/// `mask` with lane `l`'s bit set to `on`.
+#[inline(always)]
+fn with_lane(mask: u32, l: usize, on: bool) -> u32 {
+    mask & !(1 << l) | (on as u32) << l
+}
+
 /// The lowest lane of `mask`, cleared from it.
 #[inline(always)]
 fn take_lane(mask: &mut u32) -> usize {
@@ -179,7 +185,7 @@ impl Lanes {
         for b in 0..8 {
             self.dist_units[b][l] = ray.dist_units[b];
         }
-        self.occ = self.occ & !(1 << l) | (ray.occ as u32) << l;
+        self.occ = with_lane(self.occ, l, ray.occ);
     }
 
     /// Keeps lane `l`'s cells in its ray for the ray's next round.
@@ -340,7 +346,7 @@ pub(super) fn march_group<const AVX: bool>(
                         .blocks
                         .is_some_and(|bl| bl.is_empty(SkipBlocks::block_of(node)))
                         && occupied(max_q().unwrap_or(0), c.q_tau);
-                    lanes.occ = lanes.occ & !(1 << l) | (occupied_cell as u32) << l;
+                    lanes.occ = with_lane(lanes.occ, l, occupied_cell);
                 }
                 skip = inside & !jump & !lanes.occ;
             }
@@ -349,12 +355,12 @@ pub(super) fn march_group<const AVX: bool>(
             for l in 0..W {
                 stepped[l] = lanes.t[l] + dt;
             }
-            let moved = lane_select::<AVX>(jump, &t_jump, &stepped);
+            let t_next = lane_select::<AVX>(jump, &t_jump, &stepped);
             let skipped = jump | skip;
             // A step too small to change `t` in f32 ends the ray (as `step` does).
-            let stuck = skipped & lane_mask::<AVX>(&moved, Cmp::Le, &lanes.t);
+            let stuck = skipped & lane_mask::<AVX>(&t_next, Cmp::Le, &lanes.t);
             let advanced = skipped & !stuck;
-            lanes.t = lane_select::<AVX>(advanced, &moved, &lanes.t);
+            lanes.t = lane_select::<AVX>(advanced, &t_next, &lanes.t);
             steps += inside.count_ones() as u64;
             jumps += jump.count_ones() as u64;
             skips += skip.count_ones() as u64;
