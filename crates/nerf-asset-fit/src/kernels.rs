@@ -712,14 +712,33 @@ impl Scatter<'_> {
                 }
                 for b in 0..8 {
                     let r = lanes.row(s, b) as usize;
-                    let w = lanes.weight(s, b);
                     touched.mark(r);
-                    let gr = &mut state[r * stride..r * stride + f];
-                    for k in 0..f {
-                        gr[k] += w * g[k];
-                    }
+                    add_scaled(
+                        &mut state[r * stride..r * stride + f],
+                        lanes.weight(s, b),
+                        g,
+                    );
                 }
             }
+        }
+    }
+}
+
+/// `acc[k] += w * x[k]`, each element on its own (the order within a row does not matter):
+/// four features, the spec's default, are one vector operation instead of a loop of unknown
+/// length.
+#[inline(always)]
+pub(crate) fn add_scaled(acc: &mut [f32], w: f32, x: &[f32]) {
+    if let (Ok(a), Ok(x)) = (
+        <&mut [f32; 4]>::try_from(&mut *acc),
+        <&[f32; 4]>::try_from(x),
+    ) {
+        for k in 0..4 {
+            a[k] += w * x[k];
+        }
+    } else {
+        for (a, &x) in acc.iter_mut().zip(x) {
+            *a += w * x;
         }
     }
 }
@@ -884,4 +903,22 @@ fn store_group(
     state[so..so + 4].fill(0.0);
     state[so + f..so + f + 4].copy_from_slice(&m);
     state[so + 2 * f..so + 2 * f + 4].copy_from_slice(&v);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::add_scaled;
+
+    #[test]
+    fn add_scaled_is_the_textbook_loop_for_every_width() {
+        for f in [1, 2, 3, 4, 8] {
+            let x: Vec<f32> = (0..f).map(|k| (k as f32 - 1.3) * 0.37).collect();
+            let start: Vec<f32> = (0..f).map(|k| 1.0 / (k as f32 + 3.0)).collect();
+            let mut got = start.clone();
+            add_scaled(&mut got, 0.7, &x);
+            let want: Vec<f32> = start.iter().zip(&x).map(|(&a, &x)| a + 0.7 * x).collect();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{f} features");
+        }
+    }
 }

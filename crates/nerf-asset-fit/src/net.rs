@@ -16,6 +16,7 @@ use nerf_asset_core::reference::warp;
 use nerf_asset_core::{GridMode, Warp};
 
 use crate::error::FitError;
+use crate::kernels::add_scaled;
 
 /// Largest MLP width the trainer accepts (it bounds the per-chunk activations).
 pub const MAX_WIDTH: usize = 128;
@@ -324,11 +325,7 @@ impl Network {
                     e.iter_mut().for_each(|x| *x = 0.0);
                     for b in 0..8 {
                         let r = lanes.row(s, b) as usize;
-                        let w = lanes.weight(s, b);
-                        let row = &table[r * f..(r + 1) * f];
-                        for k in 0..f {
-                            e[k] += w * row[k];
-                        }
+                        add_scaled(e, lanes.weight(s, b), &table[r * f..(r + 1) * f]);
                     }
                 }
             }
