@@ -37,6 +37,36 @@ fn lanes(buf: &[f32], i: usize) -> &Lanes {
         .expect("a tile row")
 }
 
+/// Copies `rows` (one sample per row of `width`) into the tiled layout (see [`at`]).
+#[inline(always)]
+fn rows_to_tiles(rows: &[f32], width: usize, tiles: &mut [f32]) {
+    for (tile, rs) in tiles
+        .chunks_exact_mut(width * TILE)
+        .zip(rows.chunks(width * TILE))
+    {
+        for (s, row) in rs.chunks_exact(width).enumerate() {
+            for (i, &v) in row.iter().enumerate() {
+                tile[i * TILE + s] = v;
+            }
+        }
+    }
+}
+
+/// The inverse of [`rows_to_tiles`]: as many rows as `rows` holds.
+#[inline(always)]
+fn tiles_to_rows(tiles: &[f32], width: usize, rows: &mut [f32]) {
+    for (tile, rs) in tiles
+        .chunks_exact(width * TILE)
+        .zip(rows.chunks_mut(width * TILE))
+    {
+        for (s, row) in rs.chunks_exact_mut(width).enumerate() {
+            for (i, v) in row.iter_mut().enumerate() {
+                *v = tile[i * TILE + s];
+            }
+        }
+    }
+}
+
 /// The activations of one chunk: every layer's input, for the backward.
 pub(super) struct ChunkMlps {
     /// Samples in the chunk.
@@ -65,11 +95,7 @@ impl ChunkMlps {
     pub fn forward(net: &Network, enc: &[f32], n: usize, live: &[(usize, Vec3)]) -> ChunkMlps {
         let e_len = net.shape.encoded_len();
         let mut spatial = vec![tiled(n, e_len)];
-        for j in 0..n {
-            for (i, &e) in enc[j * e_len..(j + 1) * e_len].iter().enumerate() {
-                spatial[0][at(e_len, j, i)] = e;
-            }
-        }
+        rows_to_tiles(&enc[..n * e_len], e_len, &mut spatial[0]);
         let ns = net.spatial.len();
         for (k, l) in net.spatial.iter().enumerate() {
             let mut y = tiled(n, l.n_out);
@@ -165,11 +191,7 @@ impl ChunkMlps {
         }
         let e_len = net.shape.encoded_len();
         self.mlp_bwd(&net.spatial, true, n, &offsets[..ns], g, e_len);
-        for j in 0..n {
-            for (i, d) in d_enc[j * e_len..(j + 1) * e_len].iter_mut().enumerate() {
-                *d = self.dx[at(e_len, j, i)];
-            }
-        }
+        tiles_to_rows(&self.dx, e_len, &mut d_enc[..n * e_len]);
     }
 
     /// Backward through `layers` (the spatial MLP when `spatial`, else the vdep one) over `n`
@@ -193,11 +215,7 @@ impl ChunkMlps {
                 &self.vdep[k]
             };
             self.dy_rows.resize(n * l.n_out, 0.0);
-            for j in 0..n {
-                for o in 0..l.n_out {
-                    self.dy_rows[j * l.n_out + o] = self.dy[at(l.n_out, j, o)];
-                }
-            }
+            tiles_to_rows(&self.dy, l.n_out, &mut self.dy_rows[..n * l.n_out]);
             let off = offsets[k];
             weight_grad(l, x, &self.dy_rows, n, &mut g[off..off + l.params()]);
             let n_dx = if k == 0 { n_dx0 } else { l.n_in };
