@@ -729,6 +729,8 @@ impl Scatter<'_> {
 /// length.
 #[inline(always)]
 pub(crate) fn add_scaled(acc: &mut [f32], w: f32, x: &[f32]) {
+    // Both are one row of `F` features; the zip below would hide a mismatch.
+    debug_assert_eq!(acc.len(), x.len(), "a row and its addend");
     if let (Ok(a), Ok(x)) = (
         <&mut [f32; 4]>::try_from(&mut *acc),
         <&[f32; 4]>::try_from(x),
